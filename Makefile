@@ -1,0 +1,52 @@
+# nlap-local: every target bootstraps what it needs into .venv; a second run is quick.
+PYTHON ?= python3.11
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+MODEL  ?= smollm2-135m-instruct-q4_1
+# llama-cpp-python builds from source; skipping the multimodal (llava) part halves the build.
+# pip caches the built wheel, so only the first install on a machine pays for it.
+export CMAKE_ARGS ?= -DLLAVA_BUILD=OFF
+PIP    := $(BIN)/python -m pip --disable-pip-version-check
+# Benchmarks registered by later work (nlap bench NAME); `make bench` runs each.
+BENCHES ?=
+
+.PHONY: help test reproduce-small lint bench clean-venv
+
+help:
+	@echo "make reproduce-small  set up, fetch the default model, run the small reproduction"
+	@echo "make test             set up the dev environment and run the tests"
+	@echo "make lint             ruff + mypy"
+	@echo "make bench            run every benchmark"
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+# Stamps record that an install matches the current pyproject.toml.
+$(VENV)/.stamp-run: pyproject.toml | $(BIN)/python
+	$(PIP) install -e '.[llama]'
+	@touch $@
+
+$(VENV)/.stamp-dev: pyproject.toml | $(BIN)/python
+	$(PIP) install -e '.[llama,hf,server,dev]'
+	@touch $@ $(VENV)/.stamp-run
+
+test: $(VENV)/.stamp-dev
+	$(BIN)/python -m pytest
+
+reproduce-small: $(VENV)/.stamp-run
+	$(BIN)/nlap models pull $(MODEL)
+	$(BIN)/nlap models verify $(MODEL)
+	@echo ""
+	@echo "The default model is fetched and verified. The evaluation harness is not built yet, so"
+	@echo "reproduce-small stops here: no episodes were run and no results are reported."
+
+lint: $(VENV)/.stamp-dev
+	$(BIN)/ruff check nlap_local tests
+	$(BIN)/mypy
+
+bench: $(VENV)/.stamp-dev
+	@if [ -z "$(BENCHES)" ]; then echo "No benchmarks are registered yet."; fi
+	@for b in $(BENCHES); do $(BIN)/nlap bench $$b || exit 1; done
+
+clean-venv:
+	rm -rf $(VENV)

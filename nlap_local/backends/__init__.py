@@ -1,0 +1,1 @@
+"""LLM backends, the model catalog and model fetching."""

@@ -1,0 +1,14 @@
+"""`nlap bench`: the benchmarks, one subcommand per part of the loop (added as the parts land)."""
+
+from __future__ import annotations
+
+import click
+
+from nlap_local.cli.lazy import LazyGroup
+
+BENCHMARKS: dict[str, str] = {}
+
+
+@click.group(cls=LazyGroup, lazy_commands=BENCHMARKS)
+def bench() -> None:
+    """Benchmarks that measure and print (medians over repetitions). `make bench` runs them all."""

@@ -1,0 +1,1 @@
+"""Evaluation: rollouts, resumable sweeps, stores and reports."""

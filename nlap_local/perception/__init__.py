@@ -1,0 +1,1 @@
+"""Describers: turn prompt images, frames and scenes into object descriptions."""

@@ -1,0 +1,1 @@
+"""The NLaP planner: prompts, action-plan schema, parsing, coordinate mapping."""

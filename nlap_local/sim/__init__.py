@@ -1,0 +1,1 @@
+"""PyBullet tabletop world: scenes, procedural objects, cameras and primitives."""
