@@ -3,9 +3,10 @@ PYTHON ?= python3.11
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 MODEL  ?= smollm2-135m-instruct-q4_1
-# llama-cpp-python builds from source; skipping the multimodal (llava) part halves the build.
-# pip caches the built wheel, so only the first install on a machine pays for it.
-export CMAKE_ARGS ?= -DLLAVA_BUILD=OFF
+# llama-cpp-python builds from source; skipping the multimodal (llava) part halves the build, and
+# scripts/llama-cmake-args keeps ggml's AMX kernels out (they segfault here). pip caches the built
+# wheel, so only the first install on a machine pays for it.
+export CMAKE_ARGS ?= $(shell sh scripts/llama-cmake-args)
 PIP    := $(BIN)/python -m pip --disable-pip-version-check
 # Benchmarks registered by later work (nlap bench NAME); `make bench` runs each.
 BENCHES ?=

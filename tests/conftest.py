@@ -1,0 +1,45 @@
+"""Shared fixtures: an isolated NLAP_HOME per test, and real wheel files built on the spot."""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import zipfile
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture
+def nlap_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A fresh cache root, so tests never see or touch the user's model cache."""
+    home = tmp_path / "nlap-home"
+    monkeypatch.setenv("NLAP_HOME", str(home))
+    return home
+
+
+@pytest.fixture
+def wheel_builder():
+    """Builds real wheel files: `wheel_builder(folder, dist, version, {member: bytes})`."""
+    return build_wheel
+
+
+def build_wheel(folder: Path, dist: str, version: str, members: dict[str, bytes]) -> Path:
+    """Write a real, pip-installable wheel holding `members` (path inside the wheel -> bytes)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    normal = dist.replace("-", "_")
+    info = f"{normal}-{version}.dist-info"
+    files = dict(members)
+    files[f"{info}/METADATA"] = f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n".encode()
+    files[f"{info}/WHEEL"] = b"Wheel-Version: 1.0\nGenerator: nlap-tests\nRoot-Is-Purelib: true\nTag: py3-none-any\n"
+    record = []
+    for name, data in files.items():
+        digest = base64.urlsafe_b64encode(hashlib.sha256(data).digest()).rstrip(b"=").decode()
+        record.append(f"{name},sha256={digest},{len(data)}")
+    record.append(f"{info}/RECORD,,")
+    files[f"{info}/RECORD"] = ("\n".join(record) + "\n").encode()
+    path = folder / f"{normal}-{version}-py3-none-any.whl"
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name, data in files.items():
+            archive.writestr(name, data)
+    return path
