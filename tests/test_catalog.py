@@ -122,8 +122,9 @@ def test_unknown_model_suggests_closest() -> None:
     with pytest.raises(UnknownNameError) as err:
         get_entry("smolm2")
     assert "Did you mean 'smollm2-135m-instruct-q4_1'" in str(err.value)
-    with pytest.raises(UnknownNameError, match="qwen2.5-coder-0.5b-instruct-q4_k_m"):
-        get_entry("qwen-0.5b")
+    with pytest.raises(UnknownNameError) as err:
+        get_entry("qwen2.5-coder-0.5b")
+    assert "Did you mean 'qwen2.5-coder-0.5b-instruct-q4_k_m'" in str(err.value)
 
 
 def test_user_catalog_folder_adds_models(nlap_home: Path) -> None:

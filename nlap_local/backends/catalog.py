@@ -183,7 +183,9 @@ def _decoding(top: TableReader) -> Decoding:
         values[key] = table.get(key, kind, default)
     if values["max_tokens"] <= 0:
         raise table.fail("max_tokens", "must be positive")
-    return Decoding(**{k: float(v) if isinstance(getattr(defaults, k), float) else v for k, v in values.items()})
+    return Decoding(temperature=float(values["temperature"]), top_p=float(values["top_p"]),
+                    top_k=values["top_k"], repeat_penalty=float(values["repeat_penalty"]),
+                    max_tokens=values["max_tokens"], seed=values["seed"])
 
 
 def _source(top: TableReader, index: int, raw: Any) -> Source:

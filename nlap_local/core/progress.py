@@ -26,7 +26,14 @@ def byte_progress(label: str, total: int, enabled: bool = True) -> Iterator[Byte
         yield _Silent()
         return
     from rich.console import Console
-    from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TimeRemainingColumn, TransferSpeedColumn
+    from rich.progress import (
+        BarColumn,
+        DownloadColumn,
+        Progress,
+        TextColumn,
+        TimeRemainingColumn,
+        TransferSpeedColumn,
+    )
 
     global _active_console
     console = Console(file=sys.stderr)
