@@ -1,0 +1,82 @@
+"""Turning a Geometry into PyBullet shapes: visual meshes from arrays, collision compounds from cached OBJ files."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import pybullet as pb
+
+from nlap_local.core.paths import nlap_home
+from nlap_local.sim.geometry import Geometry
+
+MESH_VERSION = "v1"
+
+
+def mesh_dir() -> Path:
+    """Where generated collision OBJ files are cached (content-addressed, so they never go stale)."""
+    return nlap_home() / "sim" / f"meshes-{MESH_VERSION}"
+
+
+def _obj_text(geometry: Geometry) -> str:
+    # One `o` group per convex piece: PyBullet turns each group into its own convex hull of a compound,
+    # which is how concave shapes (letters, rings, bowls) collide correctly as free bodies.
+    lines: list[str] = []
+    base = 1
+    for k, hull in enumerate(geometry.hulls):
+        lines.append(f"o piece{k}")
+        lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in hull]
+        n = len(hull) // 2
+        lines += [f"f {base + i} {base + (i + 1) % n} {base + n + (i + 1) % n} {base + n + i}" for i in range(n)]
+        lines.append("f " + " ".join(str(base + i) for i in range(n)))
+        lines.append("f " + " ".join(str(base + n + i) for i in range(n)))
+        base += len(hull)
+    return "\n".join(lines) + "\n"
+
+
+@lru_cache(maxsize=512)
+def collision_file(geometry: Geometry) -> str:
+    """The OBJ file holding a geometry's convex pieces, written once (atomically) into the cache."""
+    text = _obj_text(geometry)
+    digest = hashlib.sha256(text.encode()).hexdigest()[:20]
+    path = mesh_dir() / f"{digest}.obj"
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".obj.tmp")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    return str(path)
+
+
+@lru_cache(maxsize=512)
+def _visual_lists(geometry: Geometry) -> dict[str, list[Any]]:
+    return {"vertices": geometry.vertices.tolist(), "indices": geometry.indices.tolist(),
+            "uvs": geometry.uvs.tolist(), "normals": geometry.normals.tolist()}
+
+
+def create_body(client: int, geometry: Geometry, *, mass: float, position: tuple[float, float, float],
+                orientation: tuple[float, float, float, float], rgba: tuple[float, float, float, float]) -> int:
+    """A single-link body: visual mesh, collision compound (or none), inertial frame at the body origin.
+
+    Keeping the inertial frame at the origin matters: PyBullet reports base poses of the inertial frame,
+    and the origin is the success reference point of every shape.
+    """
+    visual = pb.createVisualShape(pb.GEOM_MESH, rgbaColor=rgba, physicsClientId=client, **_visual_lists(geometry))
+    collision = -1
+    if geometry.hulls:
+        collision = pb.createCollisionShape(pb.GEOM_MESH, fileName=collision_file(geometry), physicsClientId=client)
+    return pb.createMultiBody(baseMass=mass, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
+                              basePosition=position, baseOrientation=orientation, physicsClientId=client)
+
+
+def set_dynamics(client: int, body: int, *, friction: float, inertia_scale: float = 3.0) -> None:
+    """Friction and rolling friction of spec 3.1; inertia scaled up as the original does, for calmer contacts."""
+    info = pb.getDynamicsInfo(body, -1, physicsClientId=client)
+    inertia = [v * inertia_scale for v in info[2]]
+    pb.changeDynamics(body, -1, lateralFriction=friction, rollingFriction=1e-4, localInertiaDiagonal=inertia,
+                      physicsClientId=client)
