@@ -1,0 +1,150 @@
+"""The backend-neutral output constraint: a JSON Schema, optionally after a free-text reasoning segment."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+from nlap_local.backends.errors import ConstraintError, OutputValidationError
+
+DEFAULT_DELIMITER = "```json\n"
+
+
+@dataclass(frozen=True)
+class ReasoningPrefix:
+    """Free text before the JSON, ended by `delimiter` (mode b: "think, then answer in one grammar").
+
+    The text is bounded by `max_chars`, which also bounds its tokens. (A token bound on the llguidance
+    lexeme would end the text without forcing the delimiter, so the bound is in characters.) The delimiter
+    cannot occur inside the reasoning: its first occurrence ends it.
+    """
+
+    delimiter: str = DEFAULT_DELIMITER
+    max_chars: int = 1200
+
+    def __post_init__(self) -> None:
+        if not self.delimiter.strip():
+            raise ConstraintError("The reasoning delimiter must contain a visible character.")
+        if any(ord(c) > 126 or (ord(c) < 32 and c not in "\n\t") for c in self.delimiter):
+            raise ConstraintError(f"The reasoning delimiter {self.delimiter!r} must be printable ASCII.")
+        if self.max_chars <= 0:
+            raise ConstraintError("The reasoning bound max_chars must be positive.")
+
+
+@dataclass(frozen=True)
+class ParsedOutput:
+    """A validated output: the reasoning text (mode b; "" otherwise) and the JSON value."""
+
+    reasoning: str
+    value: Any
+
+
+@dataclass(frozen=True)
+class OutputConstraint:
+    """A JSON Schema the output must satisfy, kept as canonical text so the constraint is hashable.
+
+    Build it with `OutputConstraint.from_schema`; each backend compiles it its own way (llguidance for
+    the local backends, a server dialect over HTTP), and every completion is validated against it again.
+    """
+
+    schema_json: str
+    reasoning: ReasoningPrefix | None = None
+    name: str = "output"
+
+    @classmethod
+    def from_schema(cls, schema: Mapping[str, Any], *, reasoning: ReasoningPrefix | None = None,
+                    name: str = "output") -> OutputConstraint:
+        """Check `schema` against the JSON Schema meta-schema and wrap it; a malformed one raises."""
+        from jsonschema import Draft202012Validator
+        from jsonschema.exceptions import SchemaError
+
+        try:
+            Draft202012Validator.check_schema(dict(schema))
+        except SchemaError as exc:
+            raise ConstraintError(f"The output schema '{name}' is not a valid JSON Schema: {exc.message} "
+                                  f"(at {'/'.join(str(p) for p in exc.path) or 'the top'}).") from exc
+        # Key order is kept: grammar engines emit properties in schema order (reasoning first, then plan).
+        return cls(json.dumps(dict(schema), separators=(",", ":"), ensure_ascii=False), reasoning, name)
+
+    @cached_property
+    def schema(self) -> dict[str, Any]:
+        """The schema as a dict (parsed once)."""
+        value: dict[str, Any] = json.loads(self.schema_json)
+        return value
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready form, for cache keys and records."""
+        reasoning = None
+        if self.reasoning:
+            reasoning = {"delimiter": self.reasoning.delimiter, "max_chars": self.reasoning.max_chars}
+        return {"name": self.name, "schema": self.schema, "reasoning": reasoning}
+
+    def grammar_schema(self) -> dict[str, Any]:
+        """The schema as handed to llguidance: one-line JSON with Python's separators, no free whitespace.
+
+        llguidance otherwise lets the model pad JSON with newlines and spaces, which small models do at
+        length, spending tokens and sometimes never closing. The validation schema is left untouched.
+        """
+        return {"x-guidance": {"whitespace_flexible": False, "item_separator": ", ", "key_separator": ": "},
+                **self.schema}
+
+    def lark_grammar(self) -> str:
+        """The llguidance Lark grammar: `%json` alone, or a free segment ended by its `suffix`, then `%json`."""
+        body = json.dumps(self.grammar_schema(), separators=(",", ":"), ensure_ascii=False)
+        if self.reasoning is None:
+            return f"start: plan\nplan: %json {body}\n"
+        r = self.reasoning
+        return (f"start: reasoning plan\n"
+                f"reasoning[suffix={json.dumps(r.delimiter)}]: /(.|\\n){{0,{r.max_chars}}}/\n"
+                f"plan: %json {body}\n")
+
+    def parse(self, text: str) -> ParsedOutput:
+        """Split off the reasoning, decode the JSON and validate it; raises OutputValidationError."""
+        reasoning, body = "", text
+        if self.reasoning is not None:
+            cut = text.find(self.reasoning.delimiter)
+            if cut < 0:
+                raise OutputValidationError("no_delimiter", f"The output has no delimiter {self.reasoning.delimiter!r} "
+                                            "between reasoning and JSON.")
+            reasoning, body = text[:cut], text[cut + len(self.reasoning.delimiter):]
+        try:
+            value = json.loads(body)
+        except json.JSONDecodeError as exc:
+            raise OutputValidationError("invalid_json", f"The output is not valid JSON: {exc.msg} at char {exc.pos}.") \
+                from exc
+        self.validate_value(value)
+        return ParsedOutput(reasoning, value)
+
+    def validate_value(self, value: Any) -> None:
+        """Check a decoded value against the schema; the first (best) error is reported."""
+        from jsonschema import Draft202012Validator
+        from jsonschema.exceptions import best_match
+
+        error = best_match(Draft202012Validator(self.schema).iter_errors(value))
+        if error is not None:
+            where = "/".join(str(p) for p in error.absolute_path) or "the top"
+            raise OutputValidationError("schema", f"The output does not match the schema at {where}: {error.message}.")
+
+    def check(self, text: str) -> tuple[ParsedOutput | None, OutputValidationError | None]:
+        """`parse`, returning the error instead of raising (backends attach it to the completion)."""
+        try:
+            return self.parse(text), None
+        except OutputValidationError as exc:
+            return None, exc
+
+
+def with_reasoning_field(schema: Mapping[str, Any], *, max_steps: int = 8, max_step_chars: int = 160,
+                         field: str = "reasoning") -> dict[str, Any]:
+    """Mode a: a copy of an object schema with a required, length-bounded list of steps as its FIRST field."""
+    if schema.get("type") != "object":
+        raise ConstraintError("A reasoning field can only be added to a schema of type 'object'.")
+    properties = dict(schema.get("properties", {}))
+    if field in properties:
+        raise ConstraintError(f"The schema already has a property named {field!r}.")
+    steps = {"type": "array", "items": {"type": "string", "minLength": 1, "maxLength": max_step_chars},
+             "minItems": 1, "maxItems": max_steps}
+    required = [field, *[r for r in schema.get("required", []) if r != field]]
+    return {**schema, "properties": {field: steps, **properties}, "required": required}

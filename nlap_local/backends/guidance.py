@@ -1,0 +1,98 @@
+"""llguidance glue shared by the local backends: compile a constraint once, fill token masks per step."""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from typing import Any
+
+from nlap_local.backends.constraint import OutputConstraint
+from nlap_local.backends.errors import BackendError, ConstraintError
+from nlap_local.core.errors import MissingExtraError
+
+
+def require_llguidance(extra: str) -> Any:
+    """The llguidance module, or the install hint for `extra`."""
+    try:
+        import llguidance
+    except ImportError as exc:
+        raise MissingExtraError("llguidance", extra, "Grammar-constrained decoding") from exc
+    return llguidance
+
+
+def grammar_text(llg: Any, constraint: OutputConstraint) -> str:
+    """The llguidance grammar for `constraint` (JSON Schema alone, or Lark with a free reasoning segment)."""
+    if constraint.reasoning is None:
+        return str(llg.LLMatcher.grammar_from_json_schema(constraint.grammar_schema()))
+    return str(llg.LLMatcher.grammar_from_lark(constraint.lark_grammar()))
+
+
+class TokenMasker:
+    """One llguidance matcher per compiled constraint, reset per request, with a reusable mask buffer.
+
+    `n_vocab` is the width of the model's logits (it may exceed the tokenizer's word count: padding rows).
+    """
+
+    def __init__(self, llg: Any, tokenizer: Any, constraint: OutputConstraint, n_vocab: int) -> None:
+        import numpy as np
+
+        grammar = grammar_text(llg, constraint)
+        is_error, messages = llg.LLMatcher.validate_grammar_with_warnings(grammar, tokenizer)
+        if is_error:
+            raise ConstraintError(f"The output constraint '{constraint.name}' cannot be compiled by llguidance: "
+                                  f"{messages[0] if messages else 'unknown error'}")
+        self._pristine = llg.LLMatcher(tokenizer, grammar, log_level=0)
+        if self._pristine.is_error():
+            raise ConstraintError(f"The output constraint '{constraint.name}' cannot be compiled by llguidance: "
+                                  f"{self._pristine.get_error()}")
+        self.matcher = self._pristine.deep_copy()
+        self.n_vocab = n_vocab
+        self._words = (n_vocab + 31) // 32
+        self._mask = np.zeros(self._words, dtype=np.int32)
+        self._np = np
+        self.consumed = 0  # tokens taken since reset (lets a logits processor catch up from input_ids)
+
+    def reset(self) -> None:
+        """Back to the start of the grammar, for the next request."""
+        # A copy of the untouched matcher: reset() does not always recover a matcher that stopped.
+        self.matcher = self._pristine.deep_copy()
+        self.consumed = 0
+
+    def allowed(self) -> Any:
+        """A bool array over the vocabulary: which tokens the grammar allows next."""
+        self.matcher.unsafe_compute_mask_ptr(self._mask.ctypes.data, self._mask.nbytes)
+        bits = self._np.unpackbits(self._mask.view(self._np.uint8), bitorder="little", count=self.n_vocab)
+        return bits.view(bool)
+
+    def consume(self, token: int) -> None:
+        """Advance the matcher by a sampled token; a refused token means the mask was not applied (a bug)."""
+        if not self.matcher.consume_token(token):
+            raise BackendError(f"The grammar refused token {token} after masking: {self.matcher.get_error()}")
+        self.consumed += 1
+
+    @property
+    def done(self) -> bool:
+        """The grammar is complete and admits nothing but end-of-sequence."""
+        return bool(self.matcher.is_stopped())
+
+    @property
+    def accepting(self) -> bool:
+        """The text so far is a complete match (EOS would be allowed)."""
+        return bool(self.matcher.is_accepting())
+
+
+class MaskerCache:
+    """Compiled constraints by value: compiling costs milliseconds, a sweep reuses a few constraints often."""
+
+    def __init__(self, build: Any, size: int = 16) -> None:
+        self._build = build
+        self._size = size
+        self._items: OrderedDict[OutputConstraint, TokenMasker] = OrderedDict()
+
+    def get(self, constraint: OutputConstraint) -> TokenMasker:
+        """The masker for `constraint`, reset and ready."""
+        masker = self._items.pop(constraint, None) or self._build(constraint)
+        self._items[constraint] = masker
+        while len(self._items) > self._size:
+            self._items.popitem(last=False)
+        masker.reset()
+        return masker

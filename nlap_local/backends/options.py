@@ -1,0 +1,37 @@
+"""Options for constructing backends (grouped so constructors keep few parameters)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+
+def machine_threads() -> int:
+    """Cores this process may use (affinity-aware, so a container's limit is respected)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@dataclass(frozen=True)
+class LocalOptions:
+    """How a local backend loads its model.
+
+    `n_ctx` defaults to min(catalog context, 4096): planning prompts are short and the KV cache is RAM.
+    `allow_online` lets transformers reach the hub (HF_HUB_OFFLINE=1 otherwise).
+    """
+
+    n_threads: int | None = None
+    n_ctx: int | None = None
+    chat_template: str | None = None  # a Jinja text that replaces the catalog's / GGUF's template
+    allow_online: bool = False
+    verbose: bool = False
+
+    def threads(self) -> int:
+        """Threads to run with."""
+        return self.n_threads or machine_threads()
+
+    def context(self, catalog_context: int) -> int:
+        """Context window to allocate."""
+        return self.n_ctx or min(catalog_context, 4096)

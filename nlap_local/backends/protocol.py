@@ -1,0 +1,152 @@
+"""The backend protocol: a request (messages, constraint, decoding) in, a completion (text, counts, timings) out."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+from nlap_local.backends.constraint import OutputConstraint, ParsedOutput
+
+ROLES = ("system", "user", "assistant")
+
+
+@dataclass(frozen=True)
+class Message:
+    """One chat message."""
+
+    role: str
+    content: str
+
+    def __post_init__(self) -> None:
+        if self.role not in ROLES:
+            raise ValueError(f"message role must be one of {ROLES}, not {self.role!r}")
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """Decoding settings. Greedy (temperature 0) by default: the same request gives the same text."""
+
+    temperature: float = 0.0
+    top_p: float = 1.0
+    top_k: int = 0
+    max_tokens: int = 512  # always explicit: llama-cpp-python's own default is 16
+    seed: int = 0
+    stop: tuple[str, ...] = ()  # applies to unconstrained requests; a constraint decides its own end
+
+    def __post_init__(self) -> None:
+        if self.max_tokens <= 0:
+            raise ValueError("max_tokens must be positive")
+        if self.temperature < 0:
+            raise ValueError("temperature must be >= 0")
+
+
+@dataclass(frozen=True)
+class GenerationRequest:
+    """What a backend is asked: chat messages, an optional output constraint, decoding settings."""
+
+    messages: tuple[Message, ...]
+    constraint: OutputConstraint | None = None
+    sampling: Sampling = field(default_factory=Sampling)
+
+    @classmethod
+    def chat(cls, prompt: str, system: str | None = None, constraint: OutputConstraint | None = None,
+             sampling: Sampling | None = None) -> GenerationRequest:
+        """A one-turn request, with an optional system prompt."""
+        messages = ((Message("system", system),) if system else ()) + (Message("user", prompt),)
+        return cls(messages, constraint, sampling or Sampling())
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain, JSON-ready form (the replay cache's key is built from it)."""
+        return {
+            "messages": [asdict(m) for m in self.messages],
+            "constraint": self.constraint.to_dict() if self.constraint else None,
+            "sampling": {**asdict(self.sampling), "stop": list(self.sampling.stop)},
+        }
+
+    def canonical_json(self) -> str:
+        """Stable text of the whole request."""
+        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+
+
+@dataclass(frozen=True)
+class Completion:
+    """What came back, with token counts and timings.
+
+    `prompt_tokens_reused` counts prompt tokens whose KV state was kept from the previous request (prefix
+    reuse); `prompt_tokens_evaluated` the ones computed now. Under a constraint, `parsed` holds the
+    validated output, or `validation_error` says why the text fails (for example, cut off by max_tokens).
+    """
+
+    text: str
+    finish_reason: str  # "stop" (EOS, stop string or grammar complete) | "length"
+    prompt_tokens: int
+    completion_tokens: int
+    prefill_seconds: float
+    decode_seconds: float
+    prompt_tokens_evaluated: int = 0
+    prompt_tokens_reused: int = 0
+    backend: str = ""
+    model: str = ""
+    parsed: ParsedOutput | None = None
+    validation_error: str | None = None
+    validation_kind: str | None = None
+    replayed: bool = False
+
+    @property
+    def decode_tokens_per_second(self) -> float:
+        """Decode speed; the first token is counted with the prefill."""
+        return (self.completion_tokens - 1) / self.decode_seconds if self.decode_seconds > 0 else 0.0
+
+    @property
+    def prefill_tokens_per_second(self) -> float:
+        """Prefill speed over the tokens actually evaluated."""
+        return self.prompt_tokens_evaluated / self.prefill_seconds if self.prefill_seconds > 0 else 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready form (the replay cache stores it)."""
+        data = asdict(self)
+        data["parsed"] = asdict(self.parsed) if self.parsed else None
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Completion:
+        """The inverse of `to_dict`."""
+        parsed = data.get("parsed")
+        return cls(**{**data, "parsed": ParsedOutput(**parsed) if parsed else None})
+
+
+@runtime_checkable
+class Backend(Protocol):
+    """Anything that turns a request into a completion. Backends know nothing of scenes or tasks."""
+
+    name: str  # "llama_cpp" | "transformers" | "openai_http" | "scripted"
+    model_id: str
+    model_sha256: str  # of the weights file; "" when unknown (a remote server)
+
+    def generate(self, request: GenerationRequest) -> Completion: ...
+
+    def close(self) -> None: ...
+
+
+def prefix_order(requests: Sequence[GenerationRequest]) -> list[int]:
+    """Indices of `requests` ordered so that those sharing leading messages run back to back.
+
+    llama.cpp keeps the KV state of the longest common token prefix with the previous call, so episodes
+    with the same system prompt and example should be adjacent. The sort is stable: ties keep input order.
+    """
+    def key(index: int) -> tuple[str, ...]:
+        return tuple(f"{m.role}\x00{m.content}" for m in requests[index].messages[:-1])
+
+    return sorted(range(len(requests)), key=key)
+
+
+def common_prefix_length(a: Sequence[int], b: Sequence[int]) -> int:
+    """Length of the common leading run of two token sequences."""
+    n = 0
+    for x, y in zip(a, b, strict=False):
+        if x != y:
+            break
+        n += 1
+    return n
