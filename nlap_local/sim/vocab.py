@@ -103,7 +103,7 @@ SHAPES: dict[str, ShapeInfo] = {s.name: s for s in (
               fixed=True, origin="center"),
     ShapeInfo("pan", "base", "base", _fixed(0.16, 0.24, 0.03), (0.293, 0.168, 0.042), 0.0, "circle-like",
               fixed=True, origin="center"),
-    ShapeInfo("three-sided rectangle", "prop", "prop", _fixed(0.2, 0.2, 0.0), (0.24, 0.24, 0.001), None,
+    ShapeInfo("three-sided rectangle", "prop", "prop", _fixed(0.2, 0.2, 0.0), (0.24, 0.22, 0.001), None,
               "undetermined", fixed=True, collides=False, origin="center"),
     ShapeInfo("line", "prop", "prop", _fixed(0.25, 0.04, 0.001), (0.25, 0.04, 0.001), None, "undetermined",
               fixed=True, collides=False, origin="center"),

@@ -9,7 +9,7 @@ from types import TracebackType
 import numpy as np
 import pybullet as pb
 
-from nlap_local.sim import bodies
+from nlap_local.sim import bodies, placement
 from nlap_local.sim.camera import CAMERAS, VIEWS, CameraModel
 from nlap_local.sim.geometry import Geometry
 from nlap_local.sim.shapes import shape_geometry
@@ -216,6 +216,10 @@ class World:
                 pts = self._world_points(bid, np.column_stack([poly, np.zeros(len(poly))]))
                 out.append(pts[:, :2])
         return out
+
+    def occupancy(self, body_ids: Iterable[int] | None = None) -> np.ndarray:
+        """The (320, 160) heightmap-grid mask of cells covered by task objects (input of sample_placement)."""
+        return placement.occupancy(self.footprints(body_ids))
 
     def escaped(self, body_ids: Iterable[int] | None = None) -> tuple[Escape, ...]:
         """Task objects whose origin left the valid workspace box (x, y) or fell below the table."""
