@@ -15,6 +15,7 @@ from nlap_local.core.errors import NlapError
 COMMANDS = {
     "models": "nlap_local.cli.models:models",
     "bench": "nlap_local.cli.bench:bench",
+    "sim": "nlap_local.cli.sim:sim",
 }
 
 
