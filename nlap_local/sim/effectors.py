@@ -167,8 +167,8 @@ def create_spatula(client: int) -> int:
     return body
 
 
-def _move_blade(client: int, blade: int, point: Sequence[float], orn: Sequence[float],
-                velocity: Sequence[float]) -> None:
+def _move_blade(client: int, blade: int, point: Sequence[float] | np.ndarray, orn: Sequence[float],
+                velocity: Sequence[float] | np.ndarray) -> None:
     cid = pb.getConstraintUniqueId(0, physicsClientId=client)
     pb.changeConstraint(cid, list(point), jointChildFrameOrientation=list(orn), maxForce=1e4, physicsClientId=client)
     pb.resetBasePositionAndOrientation(blade, list(point), list(orn), physicsClientId=client)

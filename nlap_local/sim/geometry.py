@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -45,13 +46,13 @@ def polygon_area(poly: Array) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def ccw(poly: Sequence[Sequence[float]]) -> Array:
+def ccw(poly: Sequence[Sequence[float]] | Array) -> Array:
     """The polygon as a float array, counter-clockwise."""
     arr = np.asarray(poly, dtype=float)
     return arr if polygon_area(arr) >= 0 else arr[::-1].copy()
 
 
-def prism(poly: Sequence[Sequence[float]], z0: float, z1: float) -> Piece:
+def prism(poly: Sequence[Sequence[float]] | Array, z0: float, z1: float) -> Piece:
     """A convex polygon extruded from z0 to z1."""
     p = ccw(poly)
     return Piece(np.column_stack([p, np.full(len(p), z0)]), np.column_stack([p, np.full(len(p), z1)]))
@@ -76,7 +77,7 @@ def annulus_sectors(r_in: float, r_out: float, n: int, t0: float = 0.0, t1: floa
     """An annulus (or an arc of it) cut into n convex quads; `ry_scale` stretches it into an ellipse."""
     ts = np.linspace(t0, t1, n + 1)
     quads = []
-    for a, b in zip(ts[:-1], ts[1:], strict=True):
+    for a, b in itertools.pairwise(ts):
         pts = [(r_in, a), (r_out, a), (r_out, b), (r_in, b)]
         quads.append(np.array([(center[0] + r * np.cos(t), center[1] + ry_scale * r * np.sin(t)) for r, t in pts]))
     return quads
@@ -88,7 +89,7 @@ def frustum_sectors(z_levels: Sequence[float], r_inner: Sequence[float], thickne
     pieces = []
     ts = np.linspace(0, 2 * np.pi, n + 1)
     for k in range(len(z_levels) - 1):
-        for a, b in zip(ts[:-1], ts[1:], strict=True):
+        for a, b in itertools.pairwise(ts):
             rings = []
             for z, r in ((z_levels[k], r_inner[k]), (z_levels[k + 1], r_inner[k + 1])):
                 corners = ((r, a), (r + thickness, a), (r + thickness, b), (r, b))

@@ -10,7 +10,7 @@ import numpy as np
 from nlap_local.sim import geometry as g
 from nlap_local.sim.vocab import SHAPES
 
-Poly = list[tuple[float, float]] | np.ndarray
+Poly = Sequence[Sequence[float]] | np.ndarray
 
 
 def _rect(x0: float, x1: float, y0: float, y1: float) -> Poly:
@@ -68,7 +68,7 @@ def _star() -> list[Poly]:
     return [inner, *([tips[k], inner[k], inner[k - 1]] for k in range(5))]
 
 
-KIT_OUTLINES: dict[str, Callable[[], list[Poly]]] = {
+KIT_OUTLINES: dict[str, Callable[[], Sequence[Poly]]] = {
     "letter A": _letter_a, "letter E": _letter_e, "letter G": _letter_g, "letter M": _letter_m,
     "letter R": _letter_r, "letter T": _letter_t, "letter V": _letter_v,
     "cross": lambda: [_rect(-5, 5, -10, 10), _rect(-10, 10, -5, 5)],

@@ -46,7 +46,7 @@ def _noise(rng: np.random.Generator, cells: int) -> np.ndarray:
 
 
 def _fractal(rng: np.random.Generator) -> np.ndarray:
-    out = sum(_noise(rng, c) / k for k, c in enumerate((4, 8, 16, 32), start=1))
+    out = np.sum([_noise(rng, c) / k for k, c in enumerate((4, 8, 16, 32), start=1)], axis=0)
     return (out - out.min()) / (np.ptp(out) + 1e-9)
 
 
