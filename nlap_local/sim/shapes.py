@@ -92,7 +92,7 @@ def _kit_pieces(name: str) -> list[g.Piece]:
 
 
 def _bowl() -> list[g.Piece]:
-    cx, cy = SHAPES["bowl"].visual_center  # quirk 5: the origin is off the bowl's centre
+    cx, cy = SHAPES["bowl"].visual_center  # (0, 0): see the bowl entry in vocab for why not quirk 5
     floor = g.prism(g.regular_polygon(0.056, 24, center=(cx, cy)), 0.0, 0.006)
     walls = g.frustum_sectors([0.0, 0.025, 0.05, 0.069], [0.05, 0.072, 0.087, 0.094], 0.006, 24, center=(cx, cy))
     return [floor, *walls]

@@ -17,11 +17,13 @@ from nlap_local.sim.world import World
 
 SHEET_TEXTURES = ("red", "granite", "red and yellow stripe", "blue swirl")
 LABEL_H = 14
+OBJECT_ROW = {"top": 63, "front": 79}
 
 
-def _crop(rgb: np.ndarray, half: int) -> np.ndarray:
-    # Object prompt images put the object at row 63, column 128 (the optical axis).
-    return rgb[max(63 - half, 0):63 + half, 128 - half:128 + half]
+def _crop(rgb: np.ndarray, half: int, view: str = "top") -> np.ndarray:
+    # Object prompt images put the object's origin at column 128 and row 63 (top) or 79 (front, 45 deg).
+    row = OBJECT_ROW[view]
+    return rgb[max(row - half, 0):row + half, 128 - half:128 + half]
 
 
 def _label(img: Image.Image, text: str, width: int) -> Image.Image:
@@ -40,12 +42,15 @@ def _grid(cells: Sequence[Image.Image], columns: int) -> Image.Image:
     return sheet
 
 
-def contact_sheet(textures: Sequence[str] = SHEET_TEXTURES, view: str = "top") -> Image.Image:
-    """Every shape (dragged, base, prop) in a 2 x 2 block of textures, as object prompt images."""
+def contact_sheet(textures: Sequence[str] = SHEET_TEXTURES, views: Sequence[str] = ("top", "top", "front", "front")
+                  ) -> Image.Image:
+    """Every shape (dragged, base, prop) as object prompt images: a 2 x 2 block of textures, the upper
+    pair seen from the top camera, the lower pair from the front camera."""
     cells = []
     with PromptRenderer() as pr:
         for shape in (*DRAGGED_SHAPES, *BASE_SHAPES, *PROP_SHAPES):
-            tiles = [Image.fromarray(_crop(pr.object_image(shape, t).images[view].rgb, 40)) for t in textures]
+            tiles = [Image.fromarray(_crop(pr.object_image(shape, t).images[v].rgb, 40, v))
+                     for t, v in zip(textures, views, strict=True)]
             block = _grid(tiles, 2)
             cells.append(_label(block, shape, block.width))
     return _grid(cells, 6)
@@ -56,7 +61,7 @@ def texture_sheet(shape: str = "block", view: str = "front") -> Image.Image:
     cells = []
     with PromptRenderer() as pr:
         for name in (*TEXTURES, "gray"):
-            tile = Image.fromarray(_crop(pr.object_image(shape, name).images[view].rgb, 24)).resize((96, 96))
+            tile = Image.fromarray(_crop(pr.object_image(shape, name).images[view].rgb, 24, view)).resize((96, 96))
             cells.append(_label(tile, name, 150))
     return _grid(cells, 10)
 

@@ -24,7 +24,7 @@ class ShapeInfo:
     `real_size` is the approximate rendered extent. The body origin is the success reference point:
     bottom centre for kit shapes and bases (`origin="bottom"`), the geometric centre for boxes and
     pallet/pan/container/square (`origin="center"`). `visual_center` is where the visible centre lies
-    in the body frame (only the bowl differs from the origin, spec 9.5).
+    in the body frame (the origin for every shape here; kept so a faithful off-centre bowl stays possible).
     """
 
     name: str
@@ -91,8 +91,11 @@ SHAPES: dict[str, ShapeInfo] = {s.name: s for s in (
     _kit("ring", 1.6, (0.096, 0.096), 0.0, profile="circle-like"),
     _kit("round", 1.6, (0.096, 0.096), None, profile="circle-like"),
     _kit("star", 1.8, (0.104, 0.109), 2 * _PI / 5, ranged=True),
+    # The original bowl's origin sits about (-0.043, +0.014) off its visual centre (quirk 5). Ours is centred:
+    # with a real concave bowl, an object dropped at an off-centre origin lands on the wall and slides, so
+    # the reference point is the centre that prompts show (the alternative spec 9.5 allows).
     ShapeInfo("bowl", "base", "base", _fixed(0.17, 0.17, 0.0), (0.20, 0.20, 0.069), 0.0, "circle-like",
-              fixed=True, visual_center=(-0.043, 0.014)),
+              fixed=True),
     ShapeInfo("frame", "base", "base", _fixed(0.225, 0.225, 0.0), (0.18, 0.18, 0.0015), None, "square-like",
               fixed=True, novel_name="zone"),
     ShapeInfo("container", "base", "base", ((0.15, 0.17), (0.15, 0.17), (0.05, 0.05)), (0.16, 0.16, 0.0475),
@@ -110,6 +113,7 @@ SHAPES: dict[str, ShapeInfo] = {s.name: s for s in (
 )}
 
 DRAGGED_SHAPES = tuple(n for n, s in SHAPES.items() if s.role == "dragged")
+ORIGINAL_BOWL_OFFSET = (-0.043, 0.014)  # documented, deliberately not reproduced (see the bowl entry)
 BASE_SHAPES = tuple(n for n, s in SHAPES.items() if s.role == "base")
 PROP_SHAPES = tuple(n for n, s in SHAPES.items() if s.role == "prop")
 # Spec 3.3: used by rotate/twist by default.

@@ -83,7 +83,7 @@ def test_picking_the_hole_of_a_ring_fails_like_the_point_probe(world: World) -> 
 def test_fixed_bases_cannot_be_picked(world: World) -> None:
     world.reset()
     bowl = world.spawn("bowl", "blue", Pose.planar(0.5, 0.0, 0.0)).body_id
-    cx, cy = 0.5 - 0.043, 0.014
+    cx, cy = 0.5, 0.0
     result = fx.pick_and_place(world, (cx + 0.03, cy), (0.3, 0.3))
     assert result.status == "fixed_object" and result.touched_id == bowl
     assert world.pose(bowl).xy == (0.5, 0.0)
@@ -144,3 +144,30 @@ def test_sweep_needs_a_spatula(world: World) -> None:
     world.reset()
     with pytest.raises(SimError, match="no spatula"):
         fx.push(world, (0.4, 0.0), (0.6, 0.0))
+
+
+@pytest.mark.parametrize("base", ["bowl", "frame", "container", "square", "pallet", "pan"])
+def test_a_block_placed_on_any_base_lands_there(world: World, base: str) -> None:
+    from nlap_local.sim.vocab import SHAPES
+
+    world.reset()
+    target = world.spawn(base, "blue", Pose.planar(0.6, 0.2, SHAPES[base].nominal_size[2] / 2, 0.3)).body_id
+    block = world.spawn("shorter block", "red", Pose.planar(0.35, -0.3, 0.015)).body_id
+    world.settle()
+    result = fx.pick_and_place(world, (0.35, -0.3), (0.6, 0.2))
+    assert result.status == "placed"
+    assert math.dist(world.pose(block).xy, world.pose(target).xy) < 0.01
+
+
+@pytest.mark.parametrize("shape", ["letter A", "letter G", "L-shaped block", "heart", "star"])
+def test_kit_shapes_pick_at_a_stroke_and_turn(world: World, shape: str) -> None:
+    world.reset()
+    body = world.spawn(shape, "red", Pose.planar(0.45, -0.1, 0.018, 0.4)).body_id
+    world.settle()
+    before = world.pose(body)
+    pick = next(tuple(p.mean(axis=0)) for p in world.footprints([body]) if fx.probe(world, p.mean(axis=0))[0] == body)
+    result = fx.pick_and_place(world, pick, (0.6, 0.25), place_yaw=1.0)
+    assert result.status == "placed"
+    after = world.pose(body)
+    assert abs(math.degrees(wrap_angle(after.yaw - before.yaw - 1.0))) < 3.0
+    assert abs(after.orientation[0]) + abs(after.orientation[1]) < 0.02  # still flat
