@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
@@ -115,6 +116,11 @@ class World:
         if self.client >= 0:
             pb.disconnect(physicsClientId=self.client)
             self.client = -1
+
+    def __del__(self) -> None:
+        # A forgotten close() must not leak a physics client; at interpreter exit pybullet may be gone.
+        with contextlib.suppress(Exception):
+            self.close()
 
     def __enter__(self) -> World:
         return self

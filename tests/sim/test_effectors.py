@@ -171,3 +171,13 @@ def test_kit_shapes_pick_at_a_stroke_and_turn(world: World, shape: str) -> None:
     after = world.pose(body)
     assert abs(math.degrees(wrap_angle(after.yaw - before.yaw - 1.0))) < 3.0
     assert abs(after.orientation[0]) + abs(after.orientation[1]) < 0.02  # still flat
+
+
+def test_a_block_released_onto_a_narrow_edge_is_reported_dropped(world: World) -> None:
+    world.reset()
+    world.spawn("small block", "red", Pose.planar(0.6, 0.2, 0.015))
+    block = world.spawn("block", "blue", Pose.planar(0.4, -0.2, 0.035)).body_id
+    world.settle()
+    result = fx.pick_and_place(world, (0.4, -0.2), (0.63, 0.2))  # lands on the small block's edge and tips off
+    assert result.status == "dropped" and result.body_id == block and result.moved_something
+    assert math.dist(world.pose(block).xy, (0.63, 0.2)) > 0.02

@@ -128,3 +128,12 @@ def test_worlds_are_independent_clients() -> None:
         a.spawn("block", "red", Pose.planar(0.5, 0, 0.035))
         assert len(a.objects) == 1 and len(b.objects) == 0
         assert 5 not in set(np.unique(b.render("top").segm).tolist())
+
+
+def test_a_descent_with_nothing_below_stops_at_its_budget() -> None:
+    from nlap_local.sim.effectors import pick_and_place
+
+    with World(WorldConfig(plane=False)) as w:
+        w.spawn("block", "red", Pose.planar(0.5, 0.0, 0.035))
+        with pytest.raises(SimError, match="found nothing to land on"):
+            pick_and_place(w, (0.5, 0.0), (0.6, 0.2))
