@@ -1,0 +1,110 @@
+"""Append-only episode records (JSON lines): durable per record, resumable, and safe against torn writes."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from nlap_local.core.errors import NlapError
+
+CELL_FIELDS = ("task", "level", "seed", "model", "condition", "describer")
+
+
+class StoreError(NlapError):
+    """A record file that cannot be read or written."""
+
+
+def cell_key(record: Mapping[str, Any]) -> tuple[str, ...]:
+    """The identity of a sweep cell: one record per key."""
+    missing = [f for f in CELL_FIELDS if f not in record]
+    if missing:
+        raise StoreError(f"A record lacks the cell fields {', '.join(missing)}.")
+    return tuple(str(record[f]) for f in CELL_FIELDS)
+
+
+@dataclass(frozen=True)
+class LoadReport:
+    """What loading found: complete records, and how many torn or duplicate lines were set aside."""
+
+    records: tuple[dict[str, Any], ...]
+    torn_tail_bytes: int
+    duplicates: int
+
+
+class RecordStore:
+    """One JSONL file; each record is one line, written with a single append and fsync'ed.
+
+    A process killed mid-write leaves at most one incomplete last line. `open()` detects it and
+    truncates it away, so the episode it belonged to is simply run again.
+    """
+
+    def __init__(self, path: Path):
+        self.path = path
+
+    def load(self, repair: bool = True) -> LoadReport:
+        """Read every complete record; with `repair`, cut a torn last line off the file."""
+        if not self.path.exists():
+            return LoadReport((), 0, 0)
+        try:
+            data = self.path.read_bytes()
+        except OSError as exc:
+            raise StoreError(f"Cannot read the record file {self.path}: {exc.strerror or exc}.") from exc
+        end = data.rfind(b"\n") + 1  # everything after the last newline is a torn write
+        torn = len(data) - end
+        records, seen, duplicates = [], set(), 0
+        for number, line in enumerate(data[:end].splitlines(), start=1):
+            record = self._parse(line, number)
+            key = cell_key(record)
+            if key in seen:
+                duplicates += 1
+                continue
+            seen.add(key)
+            records.append(record)
+        if torn and repair:
+            with self.path.open("r+b") as handle:
+                handle.truncate(end)
+                handle.flush()
+                os.fsync(handle.fileno())
+        return LoadReport(tuple(records), torn, duplicates)
+
+    def _parse(self, line: bytes, number: int) -> dict[str, Any]:
+        try:
+            record = json.loads(line)
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise StoreError(f"{self.path}:{number}: not a JSON record ({exc}); the file was edited or damaged "
+                             "by something other than nlap. Move it aside to start the sweep afresh.") from exc
+        if not isinstance(record, dict):
+            raise StoreError(f"{self.path}:{number}: a record must be a JSON object.")
+        return record
+
+    def done_keys(self) -> set[tuple[str, ...]]:
+        """Cells that already have a complete record."""
+        return {cell_key(r) for r in self.load().records}
+
+    def append(self, record: Mapping[str, Any]) -> None:
+        """Write one record durably: one write() of the whole line on an O_APPEND descriptor, then fsync."""
+        cell_key(record)
+        line = (json.dumps(record, ensure_ascii=False, sort_keys=True, allow_nan=False) + "\n").encode("utf-8")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise StoreError(f"Cannot open the record file {self.path}: {exc.strerror or exc}.") from exc
+        try:
+            written = os.write(fd, line)
+            if written != len(line):
+                raise StoreError(f"Only {written} of {len(line)} bytes of a record reached {self.path} "
+                                 "(is the disk full?); the torn record will be redone on resume.")
+            os.fsync(fd)
+        except OSError as exc:
+            raise StoreError(f"Writing a record to {self.path} failed: {exc.strerror or exc} "
+                             "(is the disk full?). Records already written are intact; resume after freeing space.") from exc
+        finally:
+            os.close(fd)
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        return iter(self.load(repair=False).records)
