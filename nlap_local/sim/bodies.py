@@ -39,10 +39,15 @@ def _obj_text(geometry: Geometry) -> str:
 
 
 @lru_cache(maxsize=512)
-def collision_file(geometry: Geometry) -> str:
-    """The OBJ file holding a geometry's convex pieces, written once (atomically) into the cache."""
+def _obj_file(geometry: Geometry) -> tuple[str, str]:
     text = _obj_text(geometry)
-    digest = hashlib.sha256(text.encode()).hexdigest()[:20]
+    return hashlib.sha256(text.encode()).hexdigest()[:20], text
+
+
+def collision_file(geometry: Geometry) -> str:
+    """The OBJ file holding a geometry's convex pieces, written once (atomically) into the cache; checked on
+    every call so a cache folder that was cleared (or a changed $NLAP_HOME) is simply refilled."""
+    digest, text = _obj_file(geometry)
     path = mesh_dir() / f"{digest}.obj"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
