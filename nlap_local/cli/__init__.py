@@ -16,6 +16,9 @@ COMMANDS = {
     "models": "nlap_local.cli.models:models",
     "bench": "nlap_local.cli.bench:bench",
     "sim": "nlap_local.cli.sim:sim",
+    "tasks": "nlap_local.cli.tasks:tasks",
+    "oracle": "nlap_local.cli.tasks:oracle",
+    "show": "nlap_local.cli.tasks:show",
 }
 
 

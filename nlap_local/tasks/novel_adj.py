@@ -46,7 +46,7 @@ def pair_textures(draw: Draw, side: str, look: Look) -> tuple[str, str]:
     if not look.textured:
         t = draw.choice(pool)
         return t, t
-    paired = [t for t in pool if lighter_darker(t) is not None]
+    paired = [t for t in pool if lighter_darker(t) in pool]  # keep both versions inside the partition
     if not paired:
         raise SamplingError("no texture with a lighter/darker partner in the pool")
     t = draw.choice(paired)
