@@ -14,7 +14,7 @@ from nlap_local.sim.types import Escape, Pose, SimError, yaw_quaternion
 from nlap_local.sim.vocab import ACTION_HIGH, ACTION_LOW
 
 if TYPE_CHECKING:
-    from nlap_local.sim.world import World
+    from nlap_local.sim.world import Observer, World
 
 PICK_HEIGHT = 0.32  # spec 1.6
 PUSH_REST_HEIGHT, PUSH_HEIGHT = 0.31, 0.005  # spec 1.7
@@ -190,11 +190,12 @@ def _blade_path(start: np.ndarray, end: np.ndarray) -> list[np.ndarray]:
 
 
 def push(world: World, start: Sequence[float], end: Sequence[float], *,
-         settle_steps: int | None = None) -> PrimitiveResult:
+         settle_steps: int | None = None, observer: Observer | None = None) -> PrimitiveResult:
     """Spatula sweep (spec 1.7) as a straight Cartesian push (quirk 3's accepted improvement).
 
     The blade, perpendicular to the push, starts 2 cm behind `start`, moves at the push height and stops
-    5 cm short of `end`, then rises; pushed objects are moved by contact only.
+    5 cm short of `end`, then rises; pushed objects are moved by contact only. An `observer` sees the
+    world every few physics steps of the push and of the settle that follows.
     """
     if world.spatula_id is None:
         raise SimError("This world has no spatula; create it with WorldConfig(end_effector='spatula').")
@@ -210,12 +211,14 @@ def push(world: World, start: Sequence[float], end: Sequence[float], *,
     blade, dt = world.spatula_id, world.config.time_step
     path = _blade_path(s - PUSH_START_OFFSET * d, e - PUSH_END_OFFSET * d)
     prev = path[0]
-    for point in path:
+    for k, point in enumerate(path, start=1):
         # The blade also gets its path velocity, so contacts push objects along instead of kicking them.
         _move_blade(world.client, blade, point, orn, (point - prev) / dt)
         pb.stepSimulation(physicsClientId=world.client)
+        if observer is not None and k % observer.every == 0:
+            observer.callback(k)
         prev = point
     _move_blade(world.client, blade, SPATULA_PARK, (0, 0, 0, 1), (0, 0, 0))
-    report = world.settle(settle_steps)
+    report = world.settle(settle_steps, observer=observer)
     return PrimitiveResult("pushed", steps=len(path) + report.steps, settled=report.settled,
                            escaped=world.escaped(), message=f"pushed {length:.3f} m")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 
@@ -31,6 +31,15 @@ PLANE_TOP = -0.001  # spec 1.2: objects rest on the plane, whose top is 1 mm bel
 PLANE_RGBA = (1.0, 1.0, 1.0, 1.0)  # TinyRenderer's default light draws this as ~239 grey, as in VIMA-Bench
 TABLE_RGBA = (0.2, 0.2, 0.2, 1.0)
 FELL_Z = -0.05
+
+
+@dataclass(frozen=True)
+class Observer:
+    """A callback run every `every` physics steps inside a primitive or a settle loop, with the step count
+    (the original checks sweep constraints every 50 step-counter ticks, about 25 physics steps)."""
+
+    callback: Callable[[int], object]
+    every: int = 25
 
 
 @dataclass(frozen=True)
@@ -246,17 +255,21 @@ class World:
     def free_ids(self) -> list[int]:
         return [b for b, o in self._objects.items() if not o.fixed]
 
-    def settle(self, max_steps: int | None = None, *, strict: bool = False) -> SettleReport:
+    def settle(self, max_steps: int | None = None, *, strict: bool = False,
+               observer: Observer | None = None) -> SettleReport:
         """Step until every free object moves slower than the spec's 5 mm/s, at most `max_steps` steps.
 
         Out of budget: the report says `settled=False` (the original warns and goes on), or with
-        `strict=True` a SettleBudgetError names the bodies still moving.
+        `strict=True` a SettleBudgetError names the bodies still moving. `observer` is called every
+        `observer.every` steps (sweeps check their constraint while things still move).
         """
         budget = self.config.settle_max_steps if max_steps is None else max_steps
         ids = self.free_ids()
         moving: list[int] = []
         for steps in range(1, budget + 1):
             pb.stepSimulation(physicsClientId=self.client)
+            if observer is not None and steps % observer.every == 0:
+                observer.callback(steps)
             moving = [b for b in ids if np.linalg.norm(pb.getBaseVelocity(b, physicsClientId=self.client)[0])
                       >= self.config.settle_speed]
             if not moving:

@@ -181,3 +181,18 @@ def test_a_block_released_onto_a_narrow_edge_is_reported_dropped(world: World) -
     result = fx.pick_and_place(world, (0.4, -0.2), (0.63, 0.2))  # lands on the small block's edge and tips off
     assert result.status == "dropped" and result.body_id == block and result.moved_something
     assert math.dist(world.pose(block).xy, (0.63, 0.2)) > 0.02
+
+
+def test_an_observer_sees_the_block_move_during_the_push(spatula_world: World) -> None:
+    from nlap_local.sim.world import Observer
+
+    w = spatula_world
+    w.reset()
+    block = w.spawn("small block", "red", Pose.planar(0.4, 0.0, 0.015)).body_id
+    w.settle()
+    seen: list[tuple[int, float]] = []
+    result = fx.push(w, (0.4, 0.0), (0.4, 0.3), observer=Observer(lambda k: seen.append((k, w.pose(block).position[1]))))
+    assert result.status == "pushed" and len(seen) >= 10
+    ys = [y for _, y in seen]
+    assert ys[0] < 0.01 < ys[len(ys) // 2] < ys[-1] + 1e-9  # progress is visible mid-push, not only at the end
+    assert [k for k, _ in seen[:3]] == [25, 50, 75]
