@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from nlap_local.tasks.base import Draw
 from nlap_local.tasks.spec import Zone
 from nlap_local.tasks.sweeping import SweepTask
@@ -42,5 +44,8 @@ class SweepWithoutExceeding(SweepTask):
         return Zone(line_x + 0.02, RECT_FAR, -RECT_HALF, RECT_HALF)
 
     def spots(self, zone: Zone) -> list[tuple[float, float]]:
-        x = (zone.x_min + zone.x_max) / 2
-        return [(x, y / 100) for y in range(-10, 11, 2)]
+        # 3.5 cm from the line side (an overshoot must not reach it), 4 cm from the opening (pushes stop
+        # up to ~1.5 cm short)
+        lo, hi = zone.x_min + 0.035, zone.x_max - 0.04
+        xs = [(lo + hi) / 2] if hi - lo < 0.035 else list(np.linspace(lo, hi, int((hi - lo) / 0.035) + 1))
+        return [(float(x), y / 100) for x in xs for y in range(-11, 12, 2)]

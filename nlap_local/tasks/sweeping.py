@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
@@ -229,24 +230,49 @@ class SweepTask(Task):
 
     def best_route(self, spec: EpisodeSpec, achieved: Sequence[bool],
                    poses: Mapping[str, Pose]) -> tuple[str, list[tuple[float, float]]] | None:
-        """(block, way-points) of the cheapest clear route of any unfinished swept block to a free spot."""
+        """(block, way-points) to push next: the first move of the cheapest order in which every block still
+        needed has a clear route once the earlier ones sit at their spots (a small look-ahead: pushing the
+        nearest block first can wall off the others)."""
+        need = _count(spec) - sum(achieved)
+        todo = [g.obj for g, done in zip(spec.goals, achieved, strict=True) if not done]
+        best: tuple[float, str, list[tuple[float, float]]] | None = None
+        for order in itertools.permutations(todo, min(need, len(todo))):
+            virtual, total, first = dict(poses), 0.0, None
+            for key in order:
+                found = self.cheapest(spec, key, virtual)
+                if found is None:
+                    break
+                cost, route = found
+                total += cost
+                first = first or (key, route)
+                d = np.asarray(route[-1]) - np.asarray(route[-2] if len(route) > 1 else (virtual[key].x, virtual[key].y))
+                virtual[key] = Pose(route[-1][0], route[-1][1], 0.0, math.atan2(float(d[1]), float(d[0])))
+            else:
+                if first is not None and (best is None or total < best[0]):
+                    best = (total, *first)
+        if best is None and todo:  # no full plan: at least make progress with the cheapest single move
+            singles = [(found, key) for key in todo if (found := self.cheapest(spec, key, poses)) is not None]
+            if singles:
+                (cost, route), key = min(singles, key=lambda item: item[0][0])
+                best = (cost, key, route)
+        return None if best is None else (best[1], best[2])
+
+    def cheapest(self, spec: EpisodeSpec, key: str,
+                 poses: Mapping[str, Pose]) -> tuple[float, list[tuple[float, float]]] | None:
+        """The cheapest clear route of block `key` to a free spot, with its cost."""
         zone, constraint = spec.param("zone"), spec.param("constraint")
         assert isinstance(zone, Zone) and isinstance(constraint, Zone)
-        blocks = [k for k in poses if spec.object_spec(k).shape == "small block"]
-        best: tuple[float, str, list[tuple[float, float]]] | None = None
-        for goal, done in zip(spec.goals, achieved, strict=True):
-            if done:
+        me = poses[key]
+        others = [p for k, p in poses.items() if k != key and spec.object_spec(k).shape == "small block"]
+        best: tuple[float, list[tuple[float, float]]] | None = None
+        for spot in self.spots(zone):
+            if any(math.hypot(spot[0] - o.x, spot[1] - o.y) < 2 * BLOCK for o in others):
                 continue
-            me = poses[goal.obj]
-            others = [poses[k] for k in blocks if k != goal.obj]
-            for spot in self.spots(zone):
-                if any(math.hypot(spot[0] - o.x, spot[1] - o.y) < 2 * BLOCK for o in others):
-                    continue
-                for route in self.routes((me.x, me.y), spot):
-                    cost = self.route_cost(me, route, others, constraint)
-                    if cost is not None and (best is None or cost + self.spot_cost(spot) < best[0]):
-                        best = (cost + self.spot_cost(spot), goal.obj, route)
-        return None if best is None else (best[1], best[2])
+            for route in self.routes((me.x, me.y), spot):
+                cost = self.route_cost(me, route, others, constraint)
+                if cost is not None and (best is None or cost + self.spot_cost(spot) < best[0]):
+                    best = (cost + self.spot_cost(spot), route)
+        return best
 
     def route_cost(self, me: Pose, route: list[tuple[float, float]], others: list[Pose],
                    constraint: Zone) -> float | None:
