@@ -167,8 +167,8 @@ class Task:
             return StepResult(False, True, reason, state.step)
         if tracker.done:
             return StepResult(True, False, "all goals achieved", state.step)
-        return StepResult(False, False, f"{sum(1 for g, a in zip(tracker.goals, tracker.achieved, strict=True) if a and not g.oracle_only)} of "
-                          f"{sum(1 for g in tracker.goals if not g.oracle_only)} goals achieved", state.step)
+        agent = [a for g, a in zip(tracker.goals, tracker.achieved, strict=True) if not g.oracle_only]
+        return StepResult(False, False, f"{sum(agent)} of {len(agent)} goals achieved", state.step)
 
     def oracle(self, episode: Episode) -> Action | None:
         """Next action: move the pending object farthest from its nearest target onto that target."""

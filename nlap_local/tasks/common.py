@@ -12,12 +12,12 @@ ROT_EPS = 15 * DEG
 
 
 def base_and_dragged(draw: Draw, base_texture: str | None = None, dragged_texture: str | None = None,
-                     key: str = "dragged") -> tuple[ObjectSpec, ObjectSpec]:
+                     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> tuple[ObjectSpec, ObjectSpec]:
     """A fixed base at a random pose, then a dragged object that may not spawn on or in a frame/square."""
     p = draw.pools
     base = draw.add("base", draw.choice(p.base_shapes), base_texture or draw.choice(p.base_textures), fixed=True)
-    dragged = draw.add(key, draw.choice(p.dragged_shapes), dragged_texture or draw.choice(p.dragged_textures),
-                       avoid=draw.hollow())
+    dragged = draw.add("dragged", draw.choice(p.dragged_shapes), dragged_texture or draw.choice(p.dragged_textures),
+                       avoid=draw.hollow(), scale=scale)
     return base, dragged
 
 

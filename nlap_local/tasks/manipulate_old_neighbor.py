@@ -5,10 +5,11 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
-from nlap_local.tasks.base import Draw, Task
+from nlap_local.tasks.base import SPAWN_GAP, Draw, Task
 from nlap_local.tasks.common import into
+from nlap_local.tasks.placement import rest_z
 from nlap_local.tasks.prompt import fill, object_image
-from nlap_local.tasks.spec import EpisodeSpec, ObjectSpec, Pose, StepResult
+from nlap_local.tasks.spec import EpisodeSpec, Pose, StepResult
 
 if TYPE_CHECKING:
     from nlap_local.tasks.episode import EpisodeState
@@ -56,12 +57,12 @@ class ManipulateOldNeighbor(Task):
         assert empty not in rest
         pairs = [(s, t) for s in p.dragged_shapes for t in p.dragged_textures]
         chosen = draw.sample(pairs, 2 + len(rest))
-        base = draw.add("base", draw.choice(p.base_shapes), draw.choice(p.base_textures), fixed=True,
-                        pose=Pose(*BASE_POSE, 0.0, 0.0))
+        base_shape = draw.choice(p.base_shapes)
+        base = draw.add("base", base_shape, draw.choice(p.base_textures), fixed=True,
+                        pose=Pose(*BASE_POSE, rest_z(base_shape), 0.0))
         keys = ["dragged", "neighbor", *(f"distractor_{i + 1}" for i in range(len(rest)))]
         for key, cell, (shape, texture) in zip(keys, [target, neighbour, *rest], chosen, strict=True):
-            draw.add(key, shape, texture, pose=Pose(ROWS[cell[0]], COLS[cell[1]], 0.0, 0.0))
-        draw.objects = [_rested(o) for o in draw.objects]
+            draw.add(key, shape, texture, pose=Pose(ROWS[cell[0]], COLS[cell[1]], rest_z(shape) + SPAWN_GAP, 0.0))
         dragged = draw.objects[1]
         prompt = fill(self.template, {"direction": direction},
                       [object_image("dragged_obj", dragged), object_image("base_obj", base)])
@@ -75,10 +76,3 @@ class ManipulateOldNeighbor(Task):
             return StepResult(False, True, "the neighbour reached the base before the target", state.step)
         return result
 
-
-def _rested(obj: ObjectSpec) -> ObjectSpec:
-    from nlap_local.tasks.placement import rest_z
-
-    z = rest_z(obj.shape, obj.scale) + (0.0 if obj.fixed else 0.002)
-    return ObjectSpec(obj.key, obj.shape, obj.texture, Pose(obj.pose.x, obj.pose.y, z, obj.pose.yaw), obj.size,
-                     obj.fixed, obj.scale)

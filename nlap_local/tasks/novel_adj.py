@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from nlap_local.sim.vocab import lighter_darker
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.common import base_and_dragged, into
-from nlap_local.tasks.placement import SamplingError, rest_z, sample_size
+from nlap_local.tasks.placement import SamplingError, sample_size
 from nlap_local.tasks.prompt import fill, object_image
 from nlap_local.tasks.spec import EpisodeSpec, ObjectSpec, Pose, PromptAsset
 
@@ -75,11 +75,8 @@ def workspace(draw: Draw, side: str, look: Look, less: bool) -> tuple[ObjectSpec
     t_b, t_o = pair_textures(draw, side, look)
     drag_tex, conf_tex = (t_o, t_b) if less else (t_b, t_o)
     drag_scale, conf_scale = (look.other_scale, look.blicker_scale) if less else (look.blicker_scale, look.other_scale)
-    base, plain = base_and_dragged(draw, dragged_texture=drag_tex)
-    draw.objects.pop()
-    dragged = draw.add("dragged", plain.shape, drag_tex, scale=drag_scale, size=plain.size,
-                       pose=Pose(plain.pose.x, plain.pose.y, rest_z(plain.shape, drag_scale) + 0.002, plain.pose.yaw))
-    draw.add("confusion", plain.shape, conf_tex, scale=conf_scale, size=plain.size, avoid=draw.hollow())
+    base, dragged = base_and_dragged(draw, dragged_texture=drag_tex, scale=drag_scale)
+    draw.add("confusion", dragged.shape, conf_tex, scale=conf_scale, size=dragged.size, avoid=draw.hollow())
     return base, dragged
 
 

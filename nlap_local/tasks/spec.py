@@ -45,8 +45,8 @@ class PromptAsset:
 
     kind "object": one object drawn alone on white at (0.5, 0, 0) with yaw +pi/2 (the pose in `objects`
     is ignored); kind "scene": the objects on the table at exactly their poses, with no physics. The
-    objects' `key`s name the workspace objects they depict (scene copies keep the workspace key where
-    they show the same object, extra scene-only objects get keys starting with "scene_").
+    objects' `key`s name the workspace objects they depict; objects that exist only in the prompt
+    (support examples, scene-only distractors) have keys starting with "prompt_".
     """
 
     name: str
