@@ -65,9 +65,13 @@ class LlamaCppBackend:
 
     def _build_masker(self, constraint: OutputConstraint) -> TokenMasker:
         if self._lltokenizer is None:
+            import warnings
+
             from llguidance.llamacpp import lltokenizer_from_vocab
 
-            self._lltokenizer = lltokenizer_from_vocab(self._vocab, n_vocab=self.n_vocab)
+            with warnings.catch_warnings():  # it calls a deprecated llama_cpp accessor once per token
+                warnings.simplefilter("ignore", DeprecationWarning)
+                self._lltokenizer = lltokenizer_from_vocab(self._vocab, n_vocab=self.n_vocab)
         return TokenMasker(self._llg, self._lltokenizer, constraint, self.n_vocab)
 
     def tokenize_prompt(self, request: GenerationRequest) -> list[int]:

@@ -15,6 +15,7 @@ from nlap_local.core.errors import NlapError
 COMMANDS = {
     "models": "nlap_local.cli.models:models",
     "bench": "nlap_local.cli.bench:bench",
+    "generate": "nlap_local.cli.generate:generate",
     "sim": "nlap_local.cli.sim:sim",
     "tasks": "nlap_local.cli.tasks:tasks",
     "oracle": "nlap_local.cli.tasks:oracle",

@@ -6,7 +6,7 @@ import click
 
 from nlap_local.cli.lazy import LazyGroup
 
-BENCHMARKS: dict[str, str] = {"sim": "nlap_local.cli.sim:bench_sim"}
+BENCHMARKS: dict[str, str] = {"sim": "nlap_local.cli.sim:bench_sim", "backends": "nlap_local.cli.bench_backends:backends"}
 
 
 @click.group(cls=LazyGroup, lazy_commands=BENCHMARKS)

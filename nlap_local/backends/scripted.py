@@ -1,0 +1,58 @@
+"""A deterministic backend for tests and baselines: fixed replies in order, or a function of the request."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+from nlap_local.backends.errors import BackendError
+from nlap_local.backends.protocol import Completion, GenerationRequest
+
+Reply = str | Callable[[GenerationRequest], str]
+
+
+class ScriptedBackend:
+    """Answers from a script. Token counts are whitespace-separated words (there is no tokenizer).
+
+    Replies are validated against the request's constraint like any backend's, so a scripted planner
+    test sees the same `parsed` / `validation_error` fields a model would produce.
+    """
+
+    name = "scripted"
+
+    def __init__(self, replies: Sequence[str] | Callable[[GenerationRequest], str], model_id: str = "scripted",
+                 cycle: bool = False) -> None:
+        self.model_id = model_id
+        self.model_sha256 = ""
+        self._replies = replies
+        self._cycle = cycle
+        self._next = 0
+        self.requests: list[GenerationRequest] = []  # what was asked, for assertions
+
+    def generate(self, request: GenerationRequest) -> Completion:
+        """The next scripted reply (or the callable's answer), validated."""
+        self.requests.append(request)
+        text = self._reply(request)
+        cut = len(text.split()) > request.sampling.max_tokens
+        if cut:
+            text = " ".join(text.split()[: request.sampling.max_tokens])
+        parsed, error = request.constraint.check(text) if request.constraint else (None, None)
+        prompt_tokens = sum(len(m.content.split()) for m in request.messages)
+        return Completion(
+            text=text, finish_reason="length" if cut else "stop", prompt_tokens=prompt_tokens,
+            completion_tokens=len(text.split()), prefill_seconds=0.0, decode_seconds=0.0,
+            prompt_tokens_evaluated=prompt_tokens, backend=self.name, model=self.model_id, parsed=parsed,
+            validation_error=str(error) if error else None, validation_kind=error.kind if error else None)
+
+    def _reply(self, request: GenerationRequest) -> str:
+        if callable(self._replies):
+            return self._replies(request)
+        if self._next >= len(self._replies):
+            if not self._cycle or not self._replies:
+                raise BackendError(f"The scripted backend ran out of replies after {len(self._replies)}.")
+            self._next = 0
+        reply = self._replies[self._next]
+        self._next += 1
+        return reply
+
+    def close(self) -> None:
+        """Nothing to free."""

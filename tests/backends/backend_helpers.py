@@ -1,0 +1,35 @@
+"""Helpers shared by the backend tests (plain functions; the fixtures are in conftest.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+from typing import Any
+
+import pytest
+
+from nlap_local.backends.bench import SCENES, SYSTEM
+from nlap_local.backends.catalog import DEFAULT_MODEL, get_entry
+from nlap_local.backends.constraint import OutputConstraint
+from nlap_local.backends.fetch import cache_state
+from nlap_local.backends.protocol import GenerationRequest, Sampling
+
+IDS = [3, 5, 7]
+
+
+def require_module(name: str) -> None:
+    """Skip when an optional extra is not installed (the missing-extra test covers the error itself)."""
+    if importlib.util.find_spec(name) is None:
+        pytest.skip(f"{name} is not installed")
+
+
+def require_default_model() -> Any:
+    """The default catalog entry, skipping when its file is not in the cache (`nlap models pull`)."""
+    entry = get_entry(DEFAULT_MODEL)
+    if cache_state(entry).status == "missing":
+        pytest.skip(f"{entry.id} is not in the cache; run: nlap models pull {entry.id}")
+    return entry
+
+
+def planning_request(constraint: OutputConstraint | None, scene: str = SCENES[0], max_tokens: int = 120) -> GenerationRequest:
+    """A planning prompt like the planner's: system prompt with a one-shot example, then a scene."""
+    return GenerationRequest.chat(scene, system=SYSTEM, constraint=constraint, sampling=Sampling(max_tokens=max_tokens))

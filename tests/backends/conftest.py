@@ -1,0 +1,47 @@
+"""Fixtures for the backend tests: the plan schema and backends loaded once per session."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+from nlap_local.backends.bench import plan_schema
+from nlap_local.backends.constraint import OutputConstraint
+
+from .backend_helpers import IDS, planning_request, require_default_model, require_module
+
+
+@pytest.fixture(scope="session")
+def plan_constraint() -> OutputConstraint:
+    """One action at most, so a test generation stays short."""
+    return OutputConstraint.from_schema(plan_schema(IDS, max_actions=1), name="plan")
+
+
+@pytest.fixture(scope="session")
+def llama_backend() -> Iterator[Any]:
+    """SmolLM2 in llama.cpp, loaded once."""
+    require_module("llama_cpp")
+    require_module("llguidance")
+    from nlap_local.backends.llamacpp import LlamaCppBackend
+
+    backend = LlamaCppBackend.from_entry(require_default_model())
+    yield backend
+    backend.close()
+
+
+@pytest.fixture(scope="session")
+def hf_backend() -> Iterator[Any]:
+    """SmolLM2 in transformers from the same GGUF (converted once into $NLAP_HOME/hf, reused by reruns)."""
+    require_module("torch")
+    require_module("transformers")
+    require_module("llguidance")
+    from nlap_local.backends.hf import TransformersBackend
+
+    backend = TransformersBackend.from_entry(require_default_model())
+    # A first short run: the first long generation after llama.cpp ran in this process is several times
+    # slower (two OpenMP runtimes on 2 cores), later ones are not.
+    backend.generate(planning_request(None, max_tokens=4))
+    yield backend
+    backend.close()
