@@ -60,6 +60,9 @@ class ImageDescription:
     kind: str  # "object" | "scene"
     objects: tuple[ObjectDescription, ...]
 
+    def to_dict(self) -> dict[str, object]:
+        return {"name": self.name, "kind": self.kind, "objects": [obj.to_dict() for obj in self.objects]}
+
     def to_text(self) -> str:
         lines = [f"{self.name} ({self.kind} image):"]
         lines += [obj.to_text() for obj in self.objects] or ["(no objects visible)"]
@@ -74,7 +77,10 @@ class EpisodeDescription:
     prompt_images: tuple[ImageDescription, ...]
     environment: ImageDescription
     id_to_body: dict[int, int] = field(default_factory=dict, compare=False, repr=False)
-    # id_to_body maps description ids of the current scene to simulator bodies; never shown to the LLM
+    id_to_key: dict[int, str] = field(default_factory=dict, compare=False, repr=False)
+    # Kept on the side, never shown to the LLM: id_to_body maps the current scene's ids to simulator
+    # bodies (to check and score actions); id_to_key maps every id, prompt images included, to the
+    # episode spec's object key (to score how the LLM matched prompt objects to scene objects).
 
     def to_text(self) -> str:
         parts = [f"PROMPT: {self.prompt}"]
@@ -84,6 +90,16 @@ class EpisodeDescription:
         parts.append("OBJECTS IN THE ENVIRONMENT:")
         parts += [obj.to_text() for obj in self.environment.objects] or ["(no objects visible)"]
         return "\n".join(parts)
+
+    def to_dict(self) -> dict[str, object]:
+        """The description as plain JSON data (what `to_text` shows; the side maps are not included)."""
+        return {"prompt": self.prompt, "prompt_images": [image.to_dict() for image in self.prompt_images],
+                "environment": [obj.to_dict() for obj in self.environment.objects]}
+
+    @property
+    def objects(self) -> tuple[ObjectDescription, ...]:
+        """Every object in id order: prompt images first, then the current scene."""
+        return tuple(obj for image in (*self.prompt_images, self.environment) for obj in image.objects)
 
     @property
     def scene_ids(self) -> tuple[int, ...]:

@@ -1,0 +1,83 @@
+"""The one mapping between front-image pixels, the LLM's 2048 x 1024 space and the table (pure numpy)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
+from nlap_local.sim.camera import FRONT, IMAGE_HEIGHT, IMAGE_WIDTH
+from nlap_local.sim.vocab import SHAPES
+
+# One front-image pixel is SCALE x SCALE units of the LLM's space (NLAP spec 3: 256 x 128 scaled by 8).
+SCALE = SPACE_WIDTH // IMAGE_WIDTH
+assert SCALE * IMAGE_HEIGHT == SPACE_HEIGHT
+FULL_TURN = 360
+
+
+def pixel_to_space(row: float, col: float) -> tuple[float, float]:
+    """Front-image pixel (row, col), as `CameraModel` indexes it, -> LLM space (x, y).
+
+    Pixel (r, c) covers the square [8c, 8c + 8) x (1024 - 8r - 8, 1024 - 8r]: its centre is
+    x = 8c + 4, y = 1024 - 8r - 4, so the space's edges are the image's outer edges.
+    """
+    return (col + 0.5) * SCALE, SPACE_HEIGHT - (row + 0.5) * SCALE
+
+
+def space_to_pixel(x: float, y: float) -> tuple[float, float]:
+    """LLM space (x, y) -> front-image pixel (row, col) as floats; the exact inverse of `pixel_to_space`."""
+    return (SPACE_HEIGHT - y) / SCALE - 0.5, x / SCALE - 0.5
+
+
+def space_to_table(x: float, y: float, height: float = 0.0) -> tuple[float, float]:
+    """LLM space (x, y) -> the world (x, y) where the front camera's ray through it meets the plane z = height.
+
+    The front camera looks down at 45 degrees, so a point `height` above the table appears `height`
+    metres further from the camera: pass the height of what the coordinate points at (see
+    `centre_height`) to land under it; 0 gives the table point the ray hits.
+    """
+    row, col = space_to_pixel(x, y)
+    point = FRONT.pixel_to_plane(np.array([[row, col]]), z=height)[0]
+    return float(point[0]), float(point[1])
+
+
+def table_to_space(x: float, y: float, z: float = 0.0) -> tuple[float, float]:
+    """World point (x, y, z) -> LLM space (x, y): where the front camera shows it; inverse of `space_to_table`."""
+    row, col = FRONT.project(np.array([[x, y, z]]))[0]
+    return pixel_to_space(float(row), float(col))
+
+
+def centre_height(shape: str, scale_z: float = 1.0) -> float:
+    """Half the rendered height of a shape resting on the table (m): where its front-view centroid sits.
+
+    A prism of height h seen at 45 degrees shows its top face shifted up by h and its front face in
+    between, so the centroid of its pixels is the image of its centre at h / 2.
+    """
+    return SHAPES[shape].real_size[2] * scale_z / 2
+
+
+def rotation_degrees(yaw: float, symmetry: float | None) -> int:
+    """World yaw (rad) -> the rotation a describer reports: integer degrees, clockwise seen from above.
+
+    0 is the pose of a single-object prompt image (yaw pi/2: letters read upright in the top view);
+    clockwise matches VIMA's "Rotate the {obj} 90 degrees" (target yaw = start yaw - angle). The value is
+    folded into [0, period) where the shape repeats itself every `symmetry` radians; a shape that looks
+    the same at every angle (symmetry 0) always reports 0.
+    """
+    if symmetry is not None and symmetry <= 0:
+        return 0
+    period = FULL_TURN if symmetry is None or symmetry >= 2 * math.pi - 1e-9 else math.degrees(symmetry)
+    value = math.degrees(math.pi / 2 - yaw) % period
+    out = math.floor(value + 0.5)
+    return 0 if out >= round(period) else out
+
+
+def rotation_to_yaw_delta(degrees: float) -> float:
+    """A rotation in the describers' convention (degrees clockwise from above) -> the yaw change (rad)."""
+    return -math.radians(degrees)
+
+
+def in_space(x: float, y: float) -> tuple[int, int]:
+    """Round and clip a point to integer LLM coordinates."""
+    return (min(max(math.floor(x + 0.5), 0), SPACE_WIDTH), min(max(math.floor(y + 0.5), 0), SPACE_HEIGHT))
