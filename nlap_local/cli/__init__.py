@@ -20,6 +20,7 @@ COMMANDS = {
     "tasks": "nlap_local.cli.tasks:tasks",
     "oracle": "nlap_local.cli.tasks:oracle",
     "show": "nlap_local.cli.tasks:show",
+    "describe": "nlap_local.cli.describe:describe",
 }
 
 
