@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
@@ -143,6 +144,15 @@ class Episode:
     def oracle_action(self) -> Action | None:
         """The oracle's next action from privileged state (None when it has nothing left to do)."""
         return self.task.oracle(self)
+
+    def run(self, actions: Sequence[Action]) -> list[StepResult]:
+        """Step a plan's actions in order until the episode is done; one result per executed action."""
+        results = []
+        for action in actions:
+            if self.result.done:
+                break
+            results.append(self.step(action))
+        return results
 
     def run_oracle(self) -> list[Action]:
         """Step the oracle's actions through `step` until done or out of budget; returns them."""

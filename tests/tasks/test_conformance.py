@@ -90,3 +90,15 @@ def test_prompt_assets_render_with_body_maps() -> None:
         assert {o.key for o in scene.bodies.values()} <= {o.key for o in spec.objects}
         current = episode.scene_objects()
         assert set(current) <= set(episode.render_views()["top"].segm.flatten().tolist())
+
+
+def test_oracle_actions_replay_through_the_same_path() -> None:
+    t = get_task("twist")
+    spec = t.sample(5, "L1")
+    with t.build(spec) as first:
+        actions = first.run_oracle()
+        assert first.result.success
+    with t.build(spec) as again:
+        results = again.run(actions)
+        assert results[-1].success and len(results) == len(actions)
+        assert again.step(actions[0]) == results[-1]  # once done, further steps change nothing
