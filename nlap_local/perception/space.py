@@ -14,6 +14,9 @@ from nlap_local.sim.vocab import SHAPES
 SCALE = SPACE_WIDTH // IMAGE_WIDTH
 assert SCALE * IMAGE_HEIGHT == SPACE_HEIGHT
 FULL_TURN = 360
+# Measured over 16 random poses each (mean offset of the footprint centroid from the z = 0 mapping of the
+# mask centroid): the bowl flares out, the pan's handle and rim sit high. h / 2 would be 0.0345 and 0.021.
+MEASURED_CENTROID_HEIGHT = {"bowl": 0.060, "pan": 0.029}
 
 
 def pixel_to_space(row: float, col: float) -> tuple[float, float]:
@@ -35,7 +38,7 @@ def space_to_table(x: float, y: float, height: float = 0.0) -> tuple[float, floa
 
     The front camera looks down at 45 degrees, so a point `height` above the table appears `height`
     metres further from the camera: pass the height of what the coordinate points at (see
-    `centre_height`) to land under it; 0 gives the table point the ray hits.
+    `centroid_height`) to land under it; 0 gives the table point the ray hits.
     """
     row, col = space_to_pixel(x, y)
     point = FRONT.pixel_to_plane(np.array([[row, col]]), z=height)[0]
@@ -48,13 +51,25 @@ def table_to_space(x: float, y: float, z: float = 0.0) -> tuple[float, float]:
     return pixel_to_space(float(row), float(col))
 
 
-def centre_height(shape: str, scale_z: float = 1.0) -> float:
-    """Half the rendered height of a shape resting on the table (m): where its front-view centroid sits.
+def centroid_height(shape: str, scale_z: float = 1.0) -> float:
+    """The height (m) whose front-camera ray through an object's mask centroid passes over its centre.
 
     A prism of height h seen at 45 degrees shows its top face shifted up by h and its front face in
-    between, so the centroid of its pixels is the image of its centre at h / 2.
+    between, so its centroid is the image of its centre at h / 2 (measured within 1 mm for blocks,
+    kit shapes and the container). Shapes wider at the top than at the base see more of their upper
+    part: measured values replace h / 2 for those (MEASURED_CENTROID_HEIGHT).
     """
+    if shape in MEASURED_CENTROID_HEIGHT:
+        return MEASURED_CENTROID_HEIGHT[shape] * scale_z
     return SHAPES[shape].real_size[2] * scale_z / 2
+
+
+def object_to_table(x: float, y: float, shape: str | None) -> tuple[float, float]:
+    """Table (x, y) under an object a describer reported at LLM (x, y); `shape` None means a table point."""
+    return space_to_table(x, y, 0.0 if shape is None or shape not in SHAPES else centroid_height(shape))
+
+
+centre_height = centroid_height  # the first name this had
 
 
 def rotation_degrees(yaw: float, symmetry: float | None) -> int:
