@@ -200,3 +200,23 @@ def test_rotation_option_overrides_the_task_default(option: dict[str, object]) -
         description = describe(episode, **option)
     wanted = option["rotation"] is True
     assert all((o.rotation is not None) == wanted for o in description.environment.objects)
+
+
+def test_object_image_sizes_show_the_novel_height_adjective() -> None:
+    """novel_adj can define its word as taller/shorter: only the object images' sizes can tell."""
+    task = get_task("novel_adj")
+    for seed in range(12):
+        spec = task.sample(seed, "L1")
+        pairs = [(spec.prompt.asset(f"demo_blicker_obj_{i}"), spec.prompt.asset(f"demo_less_blicker_obj_{i}"))
+                 for i in (1, 2, 3)]
+        if pairs[0][0].objects[0].scale == pairs[0][1].objects[0].scale:
+            continue  # a lighter/darker episode
+        with task.build(spec) as episode:
+            images = {image.name: image.objects[0] for image in describe(episode).prompt_images}
+        for more, less in pairs:
+            a, b = images[more.name].size, images[less.name].size
+            assert a is not None and b is not None
+            taller = more.objects[0].scale[2] > less.objects[0].scale[2]
+            assert (a.height > b.height) == taller and a.width == b.width
+        return
+    pytest.fail("no height-defined novel_adj episode in 12 seeds")
