@@ -26,7 +26,8 @@ def _options(pairs: tuple[str, ...]) -> dict[str, object]:
               help="Describer: ground_truth (simulator truth, the default) or noisy (seeded errors on top).")
 @click.option("--option", "-o", "option_pairs", multiple=True, metavar="KEY=VALUE",
               help="A describer option, repeatable: noisy takes p_texture, p_shape, p_drop (probabilities), "
-                   "sigma (position jitter in LLM units) and base; ground_truth takes rotation (true/false/auto).")
+                   "sigma (position jitter in LLM units), sigma_rotation (degrees) and base; ground_truth "
+                   "takes rotation (true/false/auto).")
 @click.option("--noise-seed", type=int, default=None, help="Seed of the describer's own errors (default: the episode seed).")
 @json_option
 def describe(task_name: str, seed: int, level: str | None, describer_name: str, option_pairs: tuple[str, ...],

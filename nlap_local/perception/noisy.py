@@ -17,14 +17,15 @@ if TYPE_CHECKING:
     from nlap_local.tasks.episode import Episode
 
 NOISE_TAG = 0x2015E  # mixed with the seed, so the errors never share a stream with the listing order
-DRAWS_PER_OBJECT = 7  # texture?, which texture, shape?, which shape, dropped?, jitter x, jitter y
+DRAWS_PER_OBJECT = 9  # texture?, which texture, shape?, which shape, dropped?, jitter x, jitter y, rotation (2)
 
 
 @dataclass(frozen=True)
 class Noisy:
     """Wraps the describer `base` and, per object, independently: names a wrong texture (`p_texture`) or
     shape (`p_shape`) drawn from the confusable ones, moves its position by Gaussian noise of `sigma`
-    LLM-space units per axis (8 units = one front-image pixel), or, in scene images, drops it (`p_drop`).
+    LLM-space units per axis (8 units = one front-image pixel), turns a reported rotation by Gaussian
+    noise of `sigma_rotation` degrees, or, in scene images, drops it (`p_drop`).
 
     Every object consumes the same draws whatever the probabilities, so raising one probability changes
     only the errors of that kind (common random numbers: conditions are compared on the same luck).
@@ -35,12 +36,14 @@ class Noisy:
     p_shape: float = 0.0
     sigma: float = 0.0
     p_drop: float = 0.0
+    sigma_rotation: float = 0.0
 
     def __post_init__(self) -> None:
         for key in ("p_texture", "p_shape", "p_drop"):
             check_probability("noisy", key, getattr(self, key))
-        if not self.sigma >= 0:
-            raise DescriberError(f"Option 'sigma' of the 'noisy' describer must be >= 0, not {self.sigma}.")
+        for key in ("sigma", "sigma_rotation"):
+            if not getattr(self, key) >= 0:
+                raise DescriberError(f"Option '{key}' of the 'noisy' describer must be >= 0, not {getattr(self, key)}.")
         if self.base == "noisy":
             raise DescriberError("The 'noisy' describer cannot wrap itself; raise its probabilities instead.")
 
@@ -64,7 +67,7 @@ class Noisy:
         return renumber(clean, kept)
 
     def corrupt_object(self, obj: ObjectDescription, draws: np.ndarray, droppable: bool) -> ObjectDescription | None:
-        """One object under seven uniform draws: None when dropped."""
+        """One object under DRAWS_PER_OBJECT uniform draws: None when dropped."""
         if droppable and draws[4] < self.p_drop:
             return None
         texture, shape = obj.texture, obj.shape
@@ -76,7 +79,10 @@ class Noisy:
         if position is not None and self.sigma > 0:
             dx, dy = (self.sigma * float(v) for v in _normal(draws[5:7]))
             position = Point(*in_space(position.x + dx, position.y + dy))
-        return dataclasses.replace(obj, texture=texture, shape=shape, position=position)
+        rotation = obj.rotation
+        if rotation is not None and self.sigma_rotation > 0:
+            rotation = round(rotation + self.sigma_rotation * float(_normal(draws[7:9])[0])) % 360
+        return dataclasses.replace(obj, texture=texture, shape=shape, position=position, rotation=rotation)
 
 
 def noise_rng(seed: int) -> np.random.Generator:

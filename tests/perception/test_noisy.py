@@ -123,3 +123,16 @@ def test_bad_options_are_one_paragraph_errors() -> None:
         describer("ground_truth", rotation="maybe")
     assert set(DESCRIBERS) == {"ground_truth", "noisy"}
     assert dataclasses.is_dataclass(describer("noisy")) and describer("gt") == describer("ground_truth")
+
+
+def test_rotation_noise_turns_reported_rotations_only(cases: list[Case]) -> None:
+    turned = 0
+    for case in (c for c in cases if c.task in ("rotate", "twist")):
+        noisy = corrupt(case.description, case.seed, sigma_rotation=20.0)
+        for a, b in zip(case.description.objects, noisy.objects, strict=True):
+            assert (a.position, a.shape, a.texture) == (b.position, b.shape, b.texture)
+            assert (a.rotation is None) == (b.rotation is None)
+            if a.rotation is not None and b.rotation is not None:
+                assert 0 <= b.rotation < 360
+                turned += a.rotation != b.rotation
+    assert turned > 10
