@@ -11,13 +11,14 @@ PIP    := $(BIN)/python -m pip --disable-pip-version-check
 # Benchmarks registered by later work (nlap bench NAME); `make bench` runs each.
 BENCHES ?=
 
-.PHONY: help test reproduce-small lint bench clean-venv
+.PHONY: help test reproduce-small lint bench golden clean-venv
 
 help:
 	@echo "make reproduce-small  set up, fetch the default model, run the small reproduction"
 	@echo "make test             set up the dev environment and run the tests"
 	@echo "make lint             ruff + mypy"
 	@echo "make bench            run every benchmark"
+	@echo "make golden           regenerate fixtures/descriptions (review the diff)"
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -48,6 +49,10 @@ lint: $(VENV)/.stamp-dev
 bench: $(VENV)/.stamp-dev
 	@if [ -z "$(BENCHES)" ]; then echo "No benchmarks are registered yet."; fi
 	@for b in $(BENCHES); do $(BIN)/nlap bench $$b || exit 1; done
+
+# The describers' golden files: regenerate after a deliberate change, then review `git diff fixtures/`.
+golden: $(VENV)/.stamp-dev
+	$(BIN)/python -m nlap_local.perception.golden fixtures/descriptions
 
 clean-venv:
 	rm -rf $(VENV)
