@@ -13,6 +13,13 @@ from nlap_local.backends.constraint import OutputConstraint
 from .backend_helpers import IDS, planning_request, require_default_model, require_module
 
 
+def warm_up(backend: Any) -> None:
+    """One short run first: the first generation after the other backend ran in this process is several
+    times slower (llama.cpp and torch each bring an OpenMP runtime; 2 cores), later ones are not."""
+    backend.generate(planning_request(None, max_tokens=16))
+    backend.reset()
+
+
 @pytest.fixture(scope="session")
 def plan_constraint() -> OutputConstraint:
     """One action at most, so a test generation stays short."""
@@ -27,6 +34,7 @@ def llama_backend() -> Iterator[Any]:
     from nlap_local.backends.llamacpp import LlamaCppBackend
 
     backend = LlamaCppBackend.from_entry(require_default_model())
+    warm_up(backend)
     yield backend
     backend.close()
 
@@ -40,8 +48,6 @@ def hf_backend() -> Iterator[Any]:
     from nlap_local.backends.hf import TransformersBackend
 
     backend = TransformersBackend.from_entry(require_default_model())
-    # A first short run: the first long generation after llama.cpp ran in this process is several times
-    # slower (two OpenMP runtimes on 2 cores), later ones are not.
-    backend.generate(planning_request(None, max_tokens=4))
+    warm_up(backend)
     yield backend
     backend.close()
