@@ -21,6 +21,7 @@ COMMANDS = {
     "oracle": "nlap_local.cli.tasks:oracle",
     "show": "nlap_local.cli.tasks:show",
     "describe": "nlap_local.cli.describe:describe",
+    "episode": "nlap_local.cli.episode:episode",
 }
 
 

@@ -1,0 +1,100 @@
+"""`nlap episode`: one episode through the NLaP planner, with the prompt, the raw output and the outcome."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+
+from nlap_local.cli.output import emit_json, emit_table, json_option
+
+PERFECT = "perfect_text"
+
+
+@click.command("episode")
+@click.option("--task", "task_name", required=True, help="Task id, number or alias.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Episode seed.")
+@click.option("--level", type=click.Choice(["L1", "L2", "L3", "L4"], case_sensitive=False), default=None,
+              help="Generalization level (default: the task's first level).")
+@click.option("--model", "model_id", default=None,
+              help=f"Catalog model id (default: the kit's default model), or '{PERFECT}' for the oracle's plan "
+                   "written as model text (the perfect-text ceiling).")
+@click.option("--backend", default=None, help="Backend for the model (default: the catalog entry's first).")
+@click.option("--condition", default="cot", show_default=True, help="Prompt condition: cot, no_cot, zero_shot.")
+@click.option("--example", default=None,
+              help="Whose example to show: 'same_task' or a task id (default: the paper's table).")
+@click.option("--reasoning-mode", type=click.Choice(["field", "prefix"]), default=None,
+              help="Reasoning as the first JSON field, or free text before the JSON (default: the condition's).")
+@click.option("--describer", default="ground_truth", show_default=True, help="Describer name.")
+@click.option("--max-tokens", type=click.IntRange(16, 8192), default=1024, show_default=True)
+@click.option("--save", "save_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Folder for a JSON transcript and a GIF (top view before and after each action).")
+@json_option
+def episode(task_name: str, seed: int, level: str | None, model_id: str | None, backend: str | None,
+            condition: str, example: str | None, reasoning_mode: str | None, describer: str, max_tokens: int,
+            save_dir: Path | None, as_json: bool) -> None:
+    """Run one episode: describe the scene, prompt the model, parse and map its plan, execute it."""
+    from nlap_local.backends.protocol import Sampling
+    from nlap_local.policy.planner import PlannerConfig
+    from nlap_local.policy.prompts import load_condition
+    from nlap_local.policy.rollout import run_episode
+    from nlap_local.tasks import canonical
+
+    task = canonical(task_name)
+    load_condition(condition)  # a wrong name fails before any model loads
+    if example not in (None, "same_task"):
+        canonical(example)
+    config = PlannerConfig(condition, example, reasoning_mode, Sampling(max_tokens=max_tokens))
+    model = _backend(model_id, backend)
+    try:
+        run = run_episode(task, level.upper() if level else None, seed, model, config, describer=describer,
+                          frames=save_dir is not None)
+    finally:
+        if model is not None:
+            model.close()
+    files = _save(run, save_dir, model_id or "", config) if save_dir else []
+    if as_json:
+        emit_json({**run.to_dict(), "files": [str(p) for p in files]})
+        return
+    _print(run, files)
+
+
+def _backend(model_id: str | None, backend: str | None) -> Any:
+    if model_id == PERFECT:
+        return None
+    from nlap_local.backends.factory import load_backend
+
+    return load_backend(model_id, backend)
+
+
+def _save(run: Any, folder: Path, model_id: str, config: Any) -> list[Path]:
+    from nlap_local import __version__
+    from nlap_local.policy.transcript import save_run
+
+    completion = run.result.completion
+    provenance = {"model": model_id or completion.model, "backend": completion.backend,
+                  "condition": config.condition, "example": run.result.prompt.example_task,
+                  "template_hash": run.result.prompt.template_hash, "package_version": __version__}
+    return save_run(run, folder, provenance)
+
+
+def _print(run: Any, files: list[Path]) -> None:
+    prompt, completion, plan = run.result.prompt, run.result.completion, run.result.plan
+    click.echo("=== SYSTEM ===\n" + prompt.system + "\n\n=== USER ===\n" + prompt.user)
+    click.echo("\n=== RAW OUTPUT ===\n" + completion.text)
+    if plan.error:
+        click.echo(f"\n(no valid plan: {plan.error})")
+    rows = [[s.index + 1, s.planned.action_type, s.planned.target_object_id, round(s.planned.rotation),
+             f"({s.planned.start.x:.0f}, {s.planned.start.y:.0f})", f"({s.planned.end.x:.0f}, {s.planned.end.y:.0f})",
+             f"({s.action.start.x:.3f}, {s.action.start.y:.3f}) -> ({s.action.end.x:.3f}, {s.action.end.y:.3f})",
+             ", ".join(s.issues) or "-", ", ".join(s.moved) or "-"] for s in run.outcome.steps]
+    emit_table("actions", ["#", "type", "target", "rot", "from", "to", "table (m)", "issues", "moved"], rows)
+    outcome = run.outcome
+    verdict = "SUCCESS" if outcome.success else f"FAILED ({outcome.reason})"
+    click.echo(f"outcome: {verdict}: {outcome.detail}")
+    click.echo(f"tokens: prompt {completion.prompt_tokens}, completion {completion.completion_tokens} "
+               f"({completion.finish_reason}); prefill {completion.prefill_seconds:.2f} s, decode "
+               f"{completion.decode_seconds:.2f} s; " + ", ".join(f"{k} {v:.2f} s" for k, v in run.seconds.items()))
+    for path in files:
+        click.echo(f"saved {path}")

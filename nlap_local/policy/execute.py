@@ -1,0 +1,138 @@
+"""Run a parsed plan through the episode's primitive, and name why an episode did not succeed."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from nlap_local.policy import coords
+from nlap_local.policy.parse import ParsedPlan, PlannedAction
+from nlap_local.tasks.spec import SWEEP, Action, PlanarPose, StepResult
+
+if TYPE_CHECKING:
+    from nlap_local.tasks.episode import Episode
+
+# The fixed failure taxonomy, in the order a plan meets them.
+NO_VALID_PLAN = "no_valid_plan"
+UNKNOWN_TARGET = "unknown_target_id"
+OUT_OF_BOUNDS = "out_of_bounds"
+NOTHING_PICKED = "nothing_picked"
+WRONG_OBJECT = "wrong_object_moved"
+BUDGET_EXHAUSTED = "step_budget_exhausted"
+TASK_CHECK_FAILED = "task_check_failed"
+REASONS = (NO_VALID_PLAN, UNKNOWN_TARGET, OUT_OF_BOUNDS, NOTHING_PICKED, WRONG_OBJECT, BUDGET_EXHAUSTED,
+           TASK_CHECK_FAILED)
+MOVED = 0.005  # an object displaced by more than 5 mm ...
+TURNED = 0.05  # ... or turned by more than about 3 degrees was moved by the action
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One executed action: what was asked, where it went on the table, and what happened."""
+
+    index: int
+    planned: PlannedAction
+    action: Action
+    issues: tuple[str, ...]  # taxonomy codes met by this action (empty when it went as meant)
+    moved: tuple[str, ...]  # spec keys of the objects that moved
+    type_mismatch: bool  # the plan's action_type differs from the task's primitive (not fatal)
+    result: StepResult
+
+    def to_dict(self) -> dict[str, Any]:
+        a = self.action
+        return {"index": self.index, "planned": self.planned.to_dict(), "issues": list(self.issues),
+                "table": {"from": [round(a.start.x, 4), round(a.start.y, 4)],
+                          "to": [round(a.end.x, 4), round(a.end.y, 4)], "yaw": round(a.end.yaw, 4)},
+                "moved": list(self.moved), "type_mismatch": self.type_mismatch,
+                "result": {"success": self.result.success, "failure": self.result.failure,
+                           "reason": self.result.reason, "executed": self.result.executed}}
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How the episode ended: success, else one taxonomy reason with the details behind it."""
+
+    success: bool
+    reason: str | None  # None on success
+    detail: str
+    steps: tuple[StepRecord, ...] = field(default=())
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"success": self.success, "reason": self.reason, "detail": self.detail,
+                "steps": [s.to_dict() for s in self.steps]}
+
+
+def to_action(planned: PlannedAction) -> tuple[Action, bool]:
+    """The planned action on the table (clipped into the action box) and whether clipping was needed."""
+    start, end = coords.to_table(planned.start.x, planned.start.y), coords.to_table(planned.end.x, planned.end.y)
+    clipped = start.clipped or end.clipped or not (planned.start.in_range and planned.end.in_range)
+    yaw = coords.yaw_from_rotation(planned.rotation)
+    return Action(PlanarPose(start.x, start.y, 0.0), PlanarPose(end.x, end.y, yaw)), clipped
+
+
+def execute(episode: Episode, plan: ParsedPlan, id_to_body: Mapping[int, int],
+            on_step: Callable[[StepRecord], None] | None = None) -> Outcome:
+    """Step the plan's actions in order until success, failure or the step budget; then judge."""
+    if not plan.valid:
+        return Outcome(False, NO_VALID_PLAN, plan.error or "the plan has no actions")
+    records: list[StepRecord] = []
+    for index, planned in enumerate(plan.actions):
+        if episode.result.done:
+            break
+        record = _step(episode, index, planned, id_to_body)
+        records.append(record)
+        if on_step:
+            on_step(record)
+    return judge(episode, plan, records)
+
+
+def _step(episode: Episode, index: int, planned: PlannedAction, id_to_body: Mapping[int, int]) -> StepRecord:
+    from nlap_local.sim.effectors import probe
+
+    action, clipped = to_action(planned)
+    issues = [OUT_OF_BOUNDS] if clipped else []
+    target = id_to_body.get(planned.target_object_id)
+    if target is None:
+        issues.append(UNKNOWN_TARGET)
+    sweep = episode.spec.primitive == SWEEP
+    grasped = None if sweep else probe(episode.world, (action.start.x, action.start.y))[0]
+    before = episode.poses()
+    result = episode.step(action)
+    after = episode.poses()
+    moved = tuple(k for k in before if _moved(before[k], after[k]))
+    if not moved and not (result.executed and not sweep):
+        issues.append(NOTHING_PICKED)
+    elif target is not None and _wrong_object(episode, target, grasped, moved, sweep):
+        issues.append(WRONG_OBJECT)
+    return StepRecord(index, planned, action, tuple(issues), moved, planned.action_type != episode.spec.primitive,
+                      result)
+
+
+def _moved(a: Any, b: Any) -> bool:
+    turn = abs(math.atan2(math.sin(b.yaw - a.yaw), math.cos(b.yaw - a.yaw)))
+    return math.dist((a.x, a.y), (b.x, b.y)) > MOVED or turn > TURNED
+
+
+def _wrong_object(episode: Episode, target: int, grasped: int | None, moved: Sequence[str], sweep: bool) -> bool:
+    if not sweep:
+        return grasped != target
+    return episode.keys.get(target) not in moved
+
+
+def judge(episode: Episode, plan: ParsedPlan, records: Sequence[StepRecord]) -> Outcome:
+    """Success, or the first issue the plan met, else the budget, else the task's own check."""
+    result = episode.result
+    if result.success:
+        return Outcome(True, None, result.reason, tuple(records))
+    for record in records:
+        if record.issues:
+            detail = f"action {record.index + 1}: {record.issues[0]}; the episode then: {result.reason}"
+            return Outcome(False, record.issues[0], detail, tuple(records))
+    budget = episode.spec.step_budget
+    if len(plan.actions) > budget or episode.state.step >= budget:
+        return Outcome(False, BUDGET_EXHAUSTED, f"{episode.state.step} of {budget} steps used: {result.reason}",
+                       tuple(records))
+    return Outcome(False, TASK_CHECK_FAILED, result.reason or "the task's success check is not met",
+                   tuple(records))

@@ -1,0 +1,97 @@
+"""Raw model text -> validated planned actions, with a specific reason when the text is no usable plan."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+from nlap_local.backends.constraint import ReasoningPrefix
+from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
+from nlap_local.policy.schema import REASONING_FIELD, plan_schema
+
+
+@dataclass(frozen=True)
+class SpacePoint:
+    """A point in the LLM's space (x 0-2048 left to right, y 0-1024 bottom to top); may lie outside."""
+
+    x: float
+    y: float
+
+    @property
+    def in_range(self) -> bool:
+        return 0 <= self.x <= SPACE_WIDTH and 0 <= self.y <= SPACE_HEIGHT
+
+
+@dataclass(frozen=True)
+class PlannedAction:
+    """One action as the model wrote it."""
+
+    action_type: str
+    target_object_id: int
+    rotation: float
+    start: SpacePoint  # the plan's "from"
+    end: SpacePoint  # the plan's "to"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"action_type": self.action_type, "target_object_id": self.target_object_id,
+                "rotation": self.rotation, "from": {"x": self.start.x, "y": self.start.y},
+                "to": {"x": self.end.x, "y": self.end.y}}
+
+
+@dataclass(frozen=True)
+class ParsedPlan:
+    """The reasoning and actions read from a model's text, or why there are none."""
+
+    reasoning: tuple[str, ...]
+    actions: tuple[PlannedAction, ...]
+    error: str | None = None  # set when the text holds no valid plan
+
+    @property
+    def valid(self) -> bool:
+        return self.error is None and bool(self.actions)
+
+
+def parse_plan(text: str, prefix: ReasoningPrefix | None) -> ParsedPlan:
+    """Read a plan with the structural schema (no id, range or length limits: those are judged later).
+
+    Mode "field" (`prefix` None): one JSON object whose "reasoning" list comes first. Mode "prefix": free
+    reasoning text, the delimiter, then the JSON object.
+    """
+    reasoning: tuple[str, ...] = ()
+    body = text
+    if prefix is not None:
+        cut = text.find(prefix.delimiter)
+        if cut < 0:
+            return ParsedPlan((), (), f"no delimiter {prefix.delimiter!r} between reasoning and JSON")
+        reasoning = tuple(line.strip() for line in text[:cut].splitlines() if line.strip())
+        body = text[cut + len(prefix.delimiter):]
+    try:
+        value = json.loads(body)
+    except json.JSONDecodeError as exc:
+        return ParsedPlan(reasoning, (), f"not valid JSON: {exc.msg} at char {exc.pos}")
+    if prefix is None and isinstance(value, dict):
+        steps = value.pop(REASONING_FIELD, [])
+        reasoning = tuple(str(s) for s in steps) if isinstance(steps, list) else (str(steps),)
+    problem = _schema_problem(value)
+    if problem:
+        return ParsedPlan(reasoning, (), problem)
+    return ParsedPlan(reasoning, tuple(action_from_dict(a) for a in value["actions"]))
+
+
+def _schema_problem(value: Any) -> str | None:
+    from jsonschema import Draft202012Validator
+    from jsonschema.exceptions import best_match
+
+    error = best_match(Draft202012Validator(plan_schema(None)).iter_errors(value))
+    if error is None:
+        return None
+    where = "/".join(str(p) for p in error.absolute_path) or "the top"
+    return f"does not match the plan schema at {where}: {error.message}"
+
+
+def action_from_dict(data: dict[str, Any]) -> PlannedAction:
+    """One action of the plan JSON (already checked against the structural schema)."""
+    return PlannedAction(data["action_type"], int(data["target_object_id"]), float(data["rotation"]),
+                         SpacePoint(float(data["from"]["x"]), float(data["from"]["y"])),
+                         SpacePoint(float(data["to"]["x"]), float(data["to"]["y"])))

@@ -1,0 +1,161 @@
+"""Prompt data files: conditions, Jinja templates with declared variables, and the per-task examples."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from nlap_local.core.errors import ConfigError
+from nlap_local.core.paths import data_dir
+from nlap_local.core.registry import unknown_name
+from nlap_local.core.tomlfile import TableReader, load_toml
+
+EXAMPLE_KINDS = ("with_reasoning", "without_reasoning", "none")
+REASONING_MODES = ("field", "prefix")
+# NLAP.md section 7: novel tasks borrow the example of a similar known task; every other task its own.
+PAPER_EXAMPLES = {
+    "follow_motion": "rearrange_then_restore",
+    "sweep_without_touching": "sweep_without_exceeding",
+    "same_texture": "same_shape",
+}
+SAME_TASK = "same_task"
+
+
+def prompts_dir() -> Path:
+    """The prompts folder (`$NLAP_PROMPTS_DIR` overrides the checkout's `prompts/`)."""
+    return data_dir("prompts")
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One prompt condition: which templates, whether and how the example is shown, the reasoning mode."""
+
+    name: str
+    description: str
+    example: str  # one of EXAMPLE_KINDS
+    reasoning_mode: str  # one of REASONING_MODES: the default; the planner may override it
+    system_template: str
+    user_template: str
+
+
+@dataclass(frozen=True)
+class Example:
+    """A solved episode of one task: its description text, its plan (LLM space) and its reasoning."""
+
+    task: str
+    level: str
+    seed: int
+    description: str
+    actions: tuple[dict[str, Any], ...]
+    reasoning: tuple[str, ...]
+
+
+def condition_names(root: Path | None = None) -> list[str]:
+    """The conditions that exist: one TOML file each in prompts/conditions/."""
+    return sorted(p.stem for p in ((root or prompts_dir()) / "conditions").glob("*.toml"))
+
+
+def load_condition(name: str, root: Path | None = None) -> Condition:
+    """Read prompts/conditions/<name>.toml; an unknown name suggests the closest."""
+    root = root or prompts_dir()
+    path = root / "conditions" / f"{name}.toml"
+    if not path.is_file():
+        raise unknown_name("prompt condition", name, condition_names(root))
+    data, text = load_toml(path)
+    reader = TableReader(path, text, data)
+    reader.check_keys(["description", "example", "reasoning_mode", "system_template", "user_template"])
+    condition = Condition(name, reader.get("description", str, required=True),
+                          reader.get("example", str, required=True), reader.get("reasoning_mode", str, "field"),
+                          reader.get("system_template", str, "system"), reader.get("user_template", str, "episode"))
+    if condition.example not in EXAMPLE_KINDS:
+        raise reader.fail("example", f"must be one of {', '.join(EXAMPLE_KINDS)}")
+    if condition.reasoning_mode not in REASONING_MODES:
+        raise reader.fail("reasoning_mode", f"must be one of {', '.join(REASONING_MODES)}")
+    return condition
+
+
+@dataclass(frozen=True)
+class Template:
+    """A Jinja template file and the variables it declares (exactly the ones it may use)."""
+
+    name: str
+    source: str
+    variables: frozenset[str]
+
+    def render(self, values: dict[str, Any]) -> str:
+        """Render with StrictUndefined; a missing or undeclared variable is a ConfigError."""
+        import jinja2
+
+        given = set(values)
+        if given != self.variables:
+            missing, extra = sorted(self.variables - given), sorted(given - self.variables)
+            raise ConfigError(f"Prompt template '{self.name}' declares {sorted(self.variables)}; "
+                              f"missing {missing}, undeclared {extra}.")
+        env = jinja2.Environment(undefined=jinja2.StrictUndefined, keep_trailing_newline=False, autoescape=False)
+        try:
+            return env.from_string(self.source).render(**values)
+        except jinja2.UndefinedError as exc:
+            raise ConfigError(f"Prompt template '{self.name}': {exc.message}.") from exc
+
+
+def load_template(name: str, root: Path | None = None) -> Template:
+    """prompts/<file> as declared in prompts/templates.toml; the declaration must match the file's use."""
+    return _load_template(name, root or prompts_dir())
+
+
+@lru_cache(maxsize=32)
+def _load_template(name: str, root: Path) -> Template:
+    import jinja2
+    from jinja2 import meta
+
+    path = root / "templates.toml"
+    data, text = load_toml(path)
+    if name not in data:
+        raise unknown_name("prompt template", name, list(data))
+    reader = TableReader(path, text, data[name], where=name)
+    reader.check_keys(["file", "variables"])
+    file = root / reader.get("file", str, required=True)
+    declared = frozenset(reader.get("variables", list, required=True))
+    source = file.read_text(encoding="utf-8")
+    used = meta.find_undeclared_variables(jinja2.Environment().parse(source))
+    if used != declared:
+        raise ConfigError(f"{file}: uses variables {sorted(used)} but {path} declares {sorted(declared)}.")
+    return Template(name, source, declared)
+
+
+def example_tasks(root: Path | None = None) -> list[str]:
+    """Tasks with a stored example (prompts/examples/<task>/episode.json + reasoning.txt)."""
+    base = (root or prompts_dir()) / "examples"
+    return sorted(p.name for p in base.iterdir() if (p / "episode.json").is_file()) if base.is_dir() else []
+
+
+def example_for(task: str, choice: str | None = None) -> str:
+    """Which task's example an episode of `task` gets: the paper's table, `same_task`, or a task id."""
+    from nlap_local.tasks import canonical
+
+    if choice is None:
+        return PAPER_EXAMPLES.get(task, task)
+    return task if choice == SAME_TASK else canonical(choice)
+
+
+def load_example(task: str, root: Path | None = None) -> Example:
+    """The stored example of `task`; a missing one names the tasks that have one."""
+    folder = (root or prompts_dir()) / "examples" / task
+    path = folder / "episode.json"
+    if not path.is_file():
+        raise ConfigError(f"There is no in-context example for task '{task}' (no {path}).",
+                          hint=f"Examples exist for: {', '.join(example_tasks(root)) or 'none'}; pick one "
+                          "with --example TASK.")
+    data = json.loads(path.read_text(encoding="utf-8"))
+    reasoning_path = folder / "reasoning.txt"
+    steps: tuple[str, ...] = ()
+    if reasoning_path.is_file():
+        lines = reasoning_path.read_text(encoding="utf-8").splitlines()
+        steps = tuple(line[2:].strip() for line in lines if line.startswith("- "))
+    if not steps:
+        raise ConfigError(f"{reasoning_path}: the example of '{task}' has no reasoning steps ('- ' lines).")
+    return Example(data["task"], data["level"], int(data["seed"]), data["description"],
+                   tuple(data["actions"]), steps)

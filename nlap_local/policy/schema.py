@@ -1,0 +1,68 @@
+"""The action-plan JSON schema, per episode: scene ids, the 2048 x 1024 range and the step budget."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
+
+ACTION_TYPES = ("pick_and_place", "sweep")
+ACTION_FIELDS = ("action_type", "target_object_id", "rotation", "from", "to")
+REASONING_FIELD = "reasoning"
+MAX_REASONING_STEPS = 8
+MAX_STEP_CHARS = 200
+
+
+@dataclass(frozen=True)
+class PlanLimits:
+    """What one episode allows: the ids an action may name and how many actions fit the budget."""
+
+    scene_ids: tuple[int, ...]
+    step_budget: int
+
+
+def _point(strict: bool) -> dict[str, Any]:
+    x: dict[str, Any] = {"type": "integer", "minimum": 0, "maximum": SPACE_WIDTH} if strict else {"type": "number"}
+    y: dict[str, Any] = {"type": "integer", "minimum": 0, "maximum": SPACE_HEIGHT} if strict else {"type": "number"}
+    return {"type": "object", "properties": {"x": x, "y": y}, "required": ["x", "y"], "additionalProperties": False}
+
+
+def _action(limits: PlanLimits | None) -> dict[str, Any]:
+    strict = limits is not None
+    target: dict[str, Any] = {"type": "integer"}
+    if limits is not None:
+        target = {"enum": list(limits.scene_ids)} if limits.scene_ids else {"type": "integer"}
+    rotation: dict[str, Any] = {"type": "integer", "minimum": -180, "maximum": 180} if strict else {"type": "number"}
+    return {
+        "type": "object",
+        "properties": {"action_type": {"enum": list(ACTION_TYPES)}, "target_object_id": target,
+                       "rotation": rotation, "from": _point(strict), "to": _point(strict)},
+        "required": list(ACTION_FIELDS),
+        "additionalProperties": False,
+    }
+
+
+def plan_schema(limits: PlanLimits | None) -> dict[str, Any]:
+    """The plan object {"actions": [...]}.
+
+    With `limits` it is the strict schema a model is constrained by (ids from the scene, integer
+    coordinates in range, at most the step budget of actions). With None it is the structural schema
+    the planner parses with, so that a plan breaking a limit is classified (unknown id, out of bounds,
+    too long) rather than just rejected.
+    """
+    actions: dict[str, Any] = {"type": "array", "items": _action(limits), "minItems": 1}
+    if limits is not None:
+        actions["maxItems"] = max(1, limits.step_budget)
+    return {"type": "object", "properties": {"actions": actions}, "required": ["actions"],
+            "additionalProperties": False}
+
+
+def plan_json(actions: Sequence[dict[str, Any]], reasoning: Sequence[str] | None = None) -> dict[str, Any]:
+    """A plan as the model writes it in mode "field": reasoning steps first (when given), then actions."""
+    body: dict[str, Any] = {}
+    if reasoning is not None:
+        body[REASONING_FIELD] = list(reasoning)
+    body["actions"] = [{k: a[k] for k in ACTION_FIELDS} for a in actions]
+    return body

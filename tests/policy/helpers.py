@@ -1,0 +1,61 @@
+"""Test helpers: fixture episode descriptions (plain JSON) written from, and read back into, the dataclasses."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from nlap_local.perception.description import (
+    EpisodeDescription,
+    Extent,
+    ImageDescription,
+    ObjectDescription,
+    Point,
+)
+
+FIXTURES = Path(__file__).resolve().parents[2] / "fixtures" / "policy" / "episodes"
+FIXTURE_SEED = 0
+
+
+def image_to_dict(image: ImageDescription) -> dict[str, Any]:
+    return {"name": image.name, "kind": image.kind, "objects": [o.to_dict() for o in image.objects]}
+
+
+def image_from_dict(data: dict[str, Any]) -> ImageDescription:
+    objects = []
+    for o in data["objects"]:
+        pos, size = o.get("center_position"), o.get("size")
+        objects.append(ObjectDescription(o["id"], o["shape"], o["texture"],
+                                         Point(pos["x"], pos["y"]) if pos else None,
+                                         Extent(size["width"], size["height"]) if size else None, o.get("rotation")))
+    return ImageDescription(data["name"], data["kind"], tuple(objects))
+
+
+def load_fixture(task: str) -> tuple[EpisodeDescription, int]:
+    """The stored description of `task`'s fixture episode and its step budget."""
+    data = json.loads((FIXTURES / f"{task}.json").read_text())
+    description = EpisodeDescription(data["prompt"], tuple(image_from_dict(i) for i in data["prompt_images"]),
+                                     image_from_dict(data["environment"]))
+    return description, data["step_budget"]
+
+
+def write_fixtures() -> None:
+    """Regenerate the fixture descriptions (seed 0 of every task at its first level): python tests/policy/helpers.py"""
+    from nlap_local.perception import describe
+    from nlap_local.tasks import TASK_IDS, get_task
+
+    FIXTURES.mkdir(parents=True, exist_ok=True)
+    for task_id in TASK_IDS:
+        task = get_task(task_id)
+        spec = task.sample(FIXTURE_SEED, task.levels[0])
+        with task.build(spec) as episode:
+            d = describe(episode)
+        record = {"task": task_id, "level": spec.level, "seed": FIXTURE_SEED, "step_budget": spec.step_budget,
+                  "prompt": d.prompt, "prompt_images": [image_to_dict(i) for i in d.prompt_images],
+                  "environment": image_to_dict(d.environment), "text": d.to_text()}
+        (FIXTURES / f"{task_id}.json").write_text(json.dumps(record, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    write_fixtures()
