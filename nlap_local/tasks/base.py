@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from nlap_local.tasks.goals import distractor_violation, left_workspace
+from nlap_local.tasks.goals import GoalTracker, distractor_violation, left_workspace
 from nlap_local.tasks.placement import (
     Occupancy,
     SamplingError,
@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 EPISODE_TRIES = 10
 HOLLOW_BASES = ("frame", "square")
 SPAWN_GAP = 0.002
+START_MARGIN = 0.01  # settling moves objects a few mm
 
 
 class Draw:
@@ -129,7 +130,9 @@ class Task:
         last: SamplingError | None = None
         for _ in range(EPISODE_TRIES):
             try:
-                return self.generate(Draw(rng, pools, level), seed)
+                spec = self.generate(Draw(rng, pools, level), seed)
+                self.check_solvable(spec)
+                return spec
             except SamplingError as exc:  # the original raises and the evaluation retries: redraw
                 last = exc
         raise SamplingError(f"{self.id}: could not sample an episode for seed {seed} at {level}: {last}")
@@ -137,6 +140,20 @@ class Task:
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
         """Draw objects, poses, prompt and goals from `draw.rng`."""
         raise NotImplementedError
+
+    def check_solvable(self, spec: EpisodeSpec) -> None:
+        """Reject a layout that breaks the every-step distractor rule before anything moved.
+
+        With the 0.125 m tolerance of same_texture/same_shape, the spec's placement can put a target
+        that close to the distractor (~0.5 % of episodes), failing the episode at once.
+        """
+        if self.distractor_check != "every_step" or not spec.distractors:
+            return
+        initial = {o.key: o.pose for o in spec.objects}
+        tracker = GoalTracker(spec.goals, initial)
+        reason = distractor_violation(tracker, spec.distractors, initial, self.distractor_yaw, margin=START_MARGIN)
+        if reason:
+            raise SamplingError(f"unsolvable layout: {reason}")
 
     def episode(self, draw: Draw, seed: int, prompt: Prompt, goals: Sequence[Goal],
                 distractors: Sequence[str] = (), **params: object) -> EpisodeSpec:

@@ -100,20 +100,23 @@ class GoalTracker:
 
 
 def distractor_violation(tracker: GoalTracker, distractors: Sequence[str], poses: Mapping[str, Pose],
-                         with_yaw: bool = False) -> str | None:
-    """The two-sided distractor rule over every agent goal: a reason string, or None if it holds."""
+                         with_yaw: bool = False, margin: float = 0.0) -> str | None:
+    """The two-sided distractor rule over every agent goal: a reason string, or None if it holds.
+
+    `margin` widens the tolerance (the generator uses it to reject layouts that start too close).
+    """
     for d in distractors:
         dp = poses[d]
         for i, goal in enumerate(tracker.goals):
             if goal.oracle_only or goal.zone is not None:
                 continue
             for point in tracker.points[i]:
-                if math.hypot(dp.x - point.x, dp.y - point.y) < goal.eps:
+                if math.hypot(dp.x - point.x, dp.y - point.y) < goal.eps + margin:
                     return f"distractor '{d}' is at the target of '{goal.obj}'"
             op = poses[goal.obj]
             rot = goal.rot_eps if with_yaw else None
-            if op is not dp and pose_matches(op, Point(dp.x, dp.y, dp.yaw if with_yaw else None), goal.eps, rot,
-                                             goal.symmetry):
+            if op is not dp and pose_matches(op, Point(dp.x, dp.y, dp.yaw if with_yaw else None), goal.eps + margin,
+                                             rot, goal.symmetry):
                 return f"'{goal.obj}' was put onto distractor '{d}'"
     return None
 

@@ -48,4 +48,8 @@ class SweepWithoutExceeding(SweepTask):
         # up to ~1.5 cm short)
         lo, hi = zone.x_min + 0.035, zone.x_max - 0.04
         xs = [(lo + hi) / 2] if hi - lo < 0.035 else list(np.linspace(lo, hi, int((hi - lo) / 0.035) + 1))
-        return [(float(x), y / 100) for x in xs for y in range(-11, 12, 2)]
+        return [(float(x), y / 100) for x in xs for y in range(-9, 10, 2)]  # |y| <= 0.09: diagonal pushes drift
+
+    def spot_cost(self, spot: tuple[float, float]) -> float:
+        # deeper first: a block left near the opening stands in the way of the ones still outside
+        return spot[0]

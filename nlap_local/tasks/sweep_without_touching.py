@@ -46,7 +46,7 @@ class SweepWithoutTouching(SweepTask):
     def spots(self, zone: Zone) -> list[tuple[float, float]]:
         return [(x, side * y) for x in FINAL_X for side in (-1, 1) for y in (INNER_Y, LANE_Y)]
 
-    def routes(self, start: tuple[float, float], spot: tuple[float, float]) -> list[list[tuple[float, float]]]:
+    def direct_routes(self, start: tuple[float, float], spot: tuple[float, float]) -> list[list[tuple[float, float]]]:
         """Into the lane beside the line (straight, or from a staging point in front of it), then, for an
         inner spot, sideways off the lane so the lane stays free for the next block."""
         lane = LANE_Y if spot[1] > 0 else -LANE_Y

@@ -36,9 +36,11 @@ POINT_OFFSETS = tuple((sx * 0.01, sy * 0.01) for sx in (-1, 1) for sy in (-1, 1)
 PROP_YAW = -math.pi / 2
 # push geometry (sim: blade starts 2 cm behind the start, stops 5 cm short of the end)
 BLADE_HALF_T, BLADE_HALF_W = 0.0025, 0.025
-MARGIN = 0.003
+MARGIN = 0.002
 WORST = BLOCK / 2 * math.sqrt(2)  # half extent of a block seen along its diagonal
 PATH_STEP = 0.005
+SIDESTEPS = tuple((r * math.cos(math.radians(a)), r * math.sin(math.radians(a)))
+                  for r in (0.045, 0.07) for a in range(0, 360, 30))
 
 
 def _count(spec: EpisodeSpec) -> int:
@@ -100,10 +102,22 @@ def in_swept_area(other: Pose, block: np.ndarray, me: float, spot: np.ndarray) -
     return -behind < along < length + me + e + MARGIN and lateral < BLADE_HALF_W + e + MARGIN
 
 
-def _zone_distance(p: np.ndarray, zone: Zone) -> float:
-    dx = max(zone.x_min - p[0], 0.0, p[0] - zone.x_max)
-    dy = max(zone.y_min - p[1], 0.0, p[1] - zone.y_max)
-    return math.hypot(dx, dy)
+def segment_hits_box(a: np.ndarray, b: np.ndarray, box: Zone, pad: float) -> bool:
+    """Does the segment a-b come within `pad` of the box (box grown by pad; Liang-Barsky clipping)?"""
+    lo = (box.x_min - pad, box.y_min - pad)
+    hi = (box.x_max + pad, box.y_max + pad)
+    t0, t1 = 0.0, 1.0
+    for axis in (0, 1):
+        d = float(b[axis] - a[axis])
+        if abs(d) < 1e-12:
+            if not lo[axis] <= a[axis] <= hi[axis]:
+                return False
+            continue
+        ta, tb = (lo[axis] - a[axis]) / d, (hi[axis] - a[axis]) / d
+        t0, t1 = max(t0, min(ta, tb)), min(t1, max(ta, tb))
+        if t0 > t1:
+            return False
+    return True
 
 
 class SweepTask(Task):
@@ -207,7 +221,15 @@ class SweepTask(Task):
         return 0.0
 
     def routes(self, start: tuple[float, float], spot: tuple[float, float]) -> list[list[tuple[float, float]]]:
-        """Way-point lists from a block to a spot (the direct one, and detours where needed)."""
+        """Way-point lists from a block to a spot: the task's own routes, and the same after a short
+        sidestep that frees a block wedged against its neighbours."""
+        own = self.direct_routes(start, spot)
+        steps = [(start[0] + dx, start[1] + dy) for dx, dy in SIDESTEPS]
+        return own + [[step, *self.direct_routes(step, spot)[0]] for step in steps
+                      if in_workspace(Pose(*step)) and step[0] <= 0.75 - BLOCK]
+
+    def direct_routes(self, start: tuple[float, float], spot: tuple[float, float]) -> list[list[tuple[float, float]]]:
+        """Way-point lists from a block to a spot, best first."""
         return [[spot]]
 
     def oracle(self, episode: Episode) -> Action | None:
@@ -286,8 +308,7 @@ class SweepTask(Task):
             size = extent(me.yaw, (there - here) / length) if k == 0 else WORST
             if any(in_swept_area(o, here, size, there) for o in others):
                 return None
-            n = max(1, math.ceil(length / PATH_STEP))
-            if any(_zone_distance(here + (there - here) * j / n, constraint) < WORST + 0.006 for j in range(n + 1)):
+            if segment_hits_box(here, there, constraint, WORST + 0.006):
                 return None
             cost += length + 0.1
             here = there
