@@ -31,6 +31,19 @@ def test_kv_cache_prefix_is_reused_and_changes_nothing(hf_backend: Any) -> None:
 
 
 def test_conversion_is_cached_under_nlap_home(hf_backend: Any) -> None:
-    folder = converted_dir(__import__("nlap_local.backends.catalog", fromlist=["x"]).get_entry(hf_backend.model_id))
+    from nlap_local.backends.catalog import get_entry
+
+    folder = converted_dir(get_entry(hf_backend.model_id))
     assert (folder / MARKER).is_file()
     assert any(folder.glob("*.safetensors"))
+
+
+def test_an_hf_folder_loads_with_its_own_chat_template(hf_backend: Any) -> None:
+    from nlap_local.backends.catalog import get_entry
+    from nlap_local.backends.hf import TransformersBackend
+
+    folder = TransformersBackend.from_folder(converted_dir(get_entry(hf_backend.model_id)))
+    request = planning_request(None, max_tokens=12)
+    assert folder.chat_format.render(request.messages) == hf_backend.chat_format.render(request.messages)
+    assert folder.generate(request).text == hf_backend.generate(request).text
+    folder.close()
