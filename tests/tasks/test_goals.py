@@ -74,3 +74,21 @@ def test_placement_sampler_keeps_objects_apart() -> None:
     frame = ObjectSpec("f", "frame", "blue", Pose(0.5, 0.0), (0.225, 0.225, 0.0), True)
     assert hollow_conflict((Pose(0.55, 0.05), (0.144, 0.144, 0.036)), frame)
     assert not hollow_conflict((Pose(0.5, 0.3), (0.144, 0.144, 0.036)), frame)
+
+
+def test_generator_rejects_layouts_that_start_inside_the_distractor_rule() -> None:
+    import dataclasses
+
+    import pytest
+
+    from nlap_local.tasks import get_task
+    from nlap_local.tasks.placement import SamplingError
+
+    task = get_task("same_texture")
+    spec = task.sample(0, "L4")
+    task.check_solvable(spec)
+    target = spec.object_spec("target_1")
+    moved = dataclasses.replace(spec.object_spec("distractor"), pose=Pose(target.pose.x + 0.05, target.pose.y))
+    bad = dataclasses.replace(spec, objects=tuple(moved if o.key == "distractor" else o for o in spec.objects))
+    with pytest.raises(SamplingError):
+        task.check_solvable(bad)
