@@ -11,7 +11,7 @@ PIP    := $(BIN)/python -m pip --disable-pip-version-check
 # Benchmarks registered by later work (nlap bench NAME); `make bench` runs each.
 BENCHES ?=
 
-.PHONY: help test reproduce-small lint bench golden clean-venv
+.PHONY: help test reproduce-small reproduce lint bench golden clean-venv
 
 help:
 	@echo "make reproduce-small  set up, fetch the default model, run the small reproduction"
@@ -35,12 +35,20 @@ $(VENV)/.stamp-dev: pyproject.toml | $(BIN)/python
 test: $(VENV)/.stamp-dev
 	$(BIN)/python -m pytest
 
+# The small sweep (configs/reproduce-small.toml): the paper's 15 tasks at its levels, cot and no_cot, the
+# oracle and perfect-text baselines, sized to finish in about 15 minutes on 2 cores. Rerunning resumes.
 reproduce-small: $(VENV)/.stamp-run
 	$(BIN)/nlap models pull $(MODEL)
 	$(BIN)/nlap models verify $(MODEL)
-	@echo ""
-	@echo "The default model is fetched and verified. The evaluation harness is not built yet, so"
-	@echo "reproduce-small stops here: no episodes were run and no results are reported."
+	$(BIN)/nlap eval --config configs/reproduce-small.toml --model $(MODEL) --model oracle --model perfect-text \
+		--out runs/reproduce-small
+
+# The paper's protocol (configs/reproduce.toml): 30 episodes per task; hours on 2 cores. Rerunning resumes.
+reproduce: $(VENV)/.stamp-run
+	$(BIN)/nlap models pull $(MODEL)
+	$(BIN)/nlap models verify $(MODEL)
+	$(BIN)/nlap eval --config configs/reproduce.toml --model $(MODEL) --model oracle --model perfect-text \
+		--model random --out runs/reproduce
 
 lint: $(VENV)/.stamp-dev
 	$(BIN)/ruff check nlap_local tests

@@ -35,3 +35,19 @@ def mean_of_rates(rates: Iterable[float]) -> float:
     if not values:
         raise ValueError("no rates to average")
     return sum(values) / len(values)
+
+
+def newcombe_difference(k1: int, n1: int, k2: int, n2: int, z: float = Z95) -> tuple[float, float, float]:
+    """p1 - p2 with Newcombe's hybrid score interval (method 10), from the two Wilson intervals.
+
+    Returns (difference, low, high) as fractions; used for the CoT gain (cot minus no_cot).
+    """
+    if n1 == 0 or n2 == 0:
+        return (0.0, -1.0, 1.0)
+    p1, p2 = k1 / n1, k2 / n2
+    l1, u1 = wilson_interval(k1, n1, z)
+    l2, u2 = wilson_interval(k2, n2, z)
+    d = p1 - p2
+    low = d - math.sqrt((p1 - l1) ** 2 + (u2 - p2) ** 2)
+    high = d + math.sqrt((u1 - p1) ** 2 + (p2 - l2) ** 2)
+    return (d, max(-1.0, low), min(1.0, high))

@@ -1,0 +1,146 @@
+"""`nlap eval` (run a resumable sweep), `nlap report RUN` (tables, CSV, plots, HTML), `nlap compare RUN...`."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import click
+
+from nlap_local.cli.output import emit_json, json_option
+
+RUNS_DIR = Path("runs")
+
+
+def _split(values: tuple[str, ...]) -> tuple[str, ...]:
+    """Repeated flags and comma-separated lists both work: --tasks a,b --tasks c."""
+    return tuple(v.strip() for value in values for v in value.split(",") if v.strip())
+
+
+def _config(config_path: Path | None, resume: Path | None, flags: dict[str, Any]) -> tuple[Any, Path | None]:
+    """The sweep: a TOML file (or a run folder's saved sweep), with any flags given overriding it."""
+    from nlap_local.eval.run import load_run_config
+    from nlap_local.eval.sweep import SweepConfig, load_sweep, validate
+
+    if resume is not None:
+        return load_run_config(resume), resume
+    config = load_sweep(config_path) if config_path else SweepConfig(tasks=("paper",))
+    given = {k: v for k, v in flags.items() if v not in (None, ())}
+    return (validate(replace(config, **given)) if given or not config_path else config), None
+
+
+def _default_out(config: Any) -> Path:
+    """runs/<name>: the TOML's name, or a hash of the flags, so that the same command resumes the same run."""
+    import json
+
+    from nlap_local.core.hashing import sha256_text
+
+    if config.source != "flags":
+        return RUNS_DIR / config.name
+    return RUNS_DIR / f"sweep-{sha256_text(json.dumps(config.to_dict(), sort_keys=True))[:8]}"
+
+
+@click.command("eval")
+@click.option("--config", "-c", "config_path", type=click.Path(dir_okay=False, exists=True, path_type=Path),
+              help="Sweep TOML file (see configs/); flags given beside it override its values.")
+@click.option("--resume", type=click.Path(file_okay=False, exists=True, path_type=Path),
+              help="Continue the sweep saved in this run folder.")
+@click.option("--tasks", multiple=True, help="'paper' (the 15 tasks of the paper's tables), 'all', or task names.")
+@click.option("--level", "levels", multiple=True,
+              help="'paper' (each task at its paper level: L1, novel tasks L4), 'all', or L1..L4.")
+@click.option("--episodes", type=click.IntRange(1), default=None, help="Episodes (seeds) per task and level.")
+@click.option("--first-seed", type=click.IntRange(0), default=None, help="First seed (default 0).")
+@click.option("--model", "models", multiple=True,
+              help="Catalog model id, or a baseline: oracle, random, perfect-text. Repeatable.")
+@click.option("--condition", "conditions", multiple=True, help="Prompt condition: cot, no_cot, zero_shot.")
+@click.option("--describer", "describers", multiple=True, help="Describer: ground_truth, noisy.")
+@click.option("--backend", default=None, help="Backend for the models (default: each catalog entry's first).")
+@click.option("--max-tokens", type=click.IntRange(16, 8192), default=None, help="Completion token limit.")
+@click.option("--workers", type=click.IntRange(1, 64), default=None,
+              help="Processes for the oracle/random/perfect-text baselines (models always run in one).")
+@click.option("--transcripts/--no-transcripts", default=None, help="Save a JSON transcript per episode.")
+@click.option("--gifs/--no-gifs", default=None, help="Save a top-view GIF beside each transcript.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Run folder (default runs/<sweep name>); rerunning with the same folder resumes.")
+@click.option("--report/--no-report", "make_report", default=True, show_default=True,
+              help="Write report.md, results.csv, plots and report.html at the end.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@json_option
+def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str, ...], levels: tuple[str, ...],
+                 episodes: int | None, first_seed: int | None, models: tuple[str, ...],
+                 conditions: tuple[str, ...], describers: tuple[str, ...], backend: str | None,
+                 max_tokens: int | None, workers: int | None, transcripts: bool | None, gifs: bool | None,
+                 out: Path | None, make_report: bool, quiet: bool, as_json: bool) -> None:
+    """Run a sweep: tasks x levels x episodes x models x conditions x describers, resumable.
+
+    Every finished episode is appended to RUN/records.jsonl at once; Ctrl-C or a kill loses nothing, and
+    the same command (or `nlap eval --resume RUN`) skips what is done. Example:
+
+      nlap eval --tasks paper --episodes 30 --model smollm2-135m-instruct-q4_1 --condition cot --condition no_cot
+    """
+    from nlap_local.eval.run import run_sweep
+
+    flags = {"tasks": _split(tasks), "levels": _split(levels), "episodes": episodes, "first_seed": first_seed,
+             "models": _split(models), "conditions": _split(conditions), "describers": _split(describers),
+             "backend": backend, "max_tokens": max_tokens, "workers": workers, "transcripts": transcripts,
+             "gifs": gifs}
+    config, run_dir = _config(config_path, resume, flags)
+    run_dir = run_dir or out or _default_out(config)
+    result = run_sweep(config, run_dir, progress=not quiet)
+    summary: dict[str, Any] = {"run": str(run_dir), "episodes": result.total, "ran": result.ran,
+                               "skipped": result.skipped, "seconds": round(result.seconds, 1)}
+    click.echo(f"eval: {result.ran} episodes run, {result.skipped} already done, {result.total} in the sweep; "
+               f"{result.seconds / 60:.1f} min. Records: {run_dir / 'records.jsonl'}", err=True)
+    if make_report:
+        report = _report(run_dir, True, True)
+        summary["files"] = report["files"]
+        if not as_json:
+            _print_tables(report["tables"][:2])
+            click.echo(f"\nReport: {report['files']['report']}")
+        summary["tables"] = [t.to_dict() for t in report["tables"]]
+    if as_json:
+        emit_json(summary)
+
+
+def _report(run_dir: Path, plots: bool, html: bool) -> dict[str, Any]:
+    from nlap_local.eval.report import write_report
+
+    return write_report(run_dir, plots=plots, html=html)
+
+
+def _print_tables(tables: Any) -> None:
+    for table in tables:
+        click.echo("\n" + table.markdown())
+
+
+@click.command("report")
+@click.argument("run_dir", type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.option("--plots/--no-plots", default=True, show_default=True, help="PNG bar charts per task.")
+@click.option("--html/--no-html", default=True, show_default=True, help="report.html with every episode.")
+@json_option
+def report(run_dir: Path, plots: bool, html: bool, as_json: bool) -> None:
+    """Write RUN/report.md, results.csv, plots/*.png and report.html, and print the tables."""
+    made = _report(run_dir, plots, html)
+    if as_json:
+        emit_json({"files": made["files"], "plots": made["plots"], "tables": [t.to_dict() for t in made["tables"]]})
+        return
+    _print_tables(made["tables"])
+    click.echo(f"\nReport: {made['files']['report']}  (also {made['files']['csv']}"
+               + (f", {made['files']['html']}" if "html" in made["files"] else "") + ")")
+
+
+@click.command("compare")
+@click.argument("run_dirs", nargs=-1, required=True, type=click.Path(file_okay=False, exists=True, path_type=Path))
+@json_option
+def compare(run_dirs: tuple[Path, ...], as_json: bool) -> None:
+    """Leaderboard of the models in one or more runs: success per level, CoT gain, invalid outputs, speed."""
+    from nlap_local.eval.compare import leaderboard, merged_records
+
+    table = leaderboard(merged_records(list(run_dirs)))
+    if as_json:
+        emit_json({"runs": [str(r) for r in run_dirs], **table.to_dict()})
+        return
+    click.echo(table.markdown())
+    sys.stdout.flush()

@@ -1,0 +1,113 @@
+"""Records -> per-task, per-column statistics (success with Wilson intervals, invalid outputs, tokens, speed)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from nlap_local.eval.stats import mean_of_rates, wilson_interval
+from nlap_local.eval.sweep import BASELINES, NO_CONDITION
+
+CONDITION_ORDER = ("cot", "no_cot", "zero_shot")
+
+
+@dataclass(frozen=True)
+class Column:
+    """One result column of a report: a model under one condition (baselines have none) and a describer."""
+
+    model: str
+    condition: str
+    describer: str
+
+    @property
+    def label(self) -> str:
+        name = self.model if self.condition == NO_CONDITION else f"{self.model} {self.condition}"
+        return name if self.describer == "ground_truth" else f"{name} [{self.describer}]"
+
+    def sort_key(self) -> tuple[int, str, int, str]:
+        rank = CONDITION_ORDER.index(self.condition) if self.condition in CONDITION_ORDER else len(CONDITION_ORDER)
+        return (int(self.model in BASELINES), self.model, rank, self.condition + self.describer)
+
+
+@dataclass
+class Stats:
+    """Counts of one group of records (a task at a level in one column, or a whole column)."""
+
+    n: int = 0
+    successes: int = 0
+    invalid: int = 0  # episodes whose output held no valid plan
+    reasons: Counter[str] = field(default_factory=Counter)
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    llm_seconds: float = 0.0  # prefill + decode
+    seconds: float = 0.0  # whole episodes
+
+    def add(self, record: Mapping[str, Any]) -> None:
+        self.n += 1
+        self.successes += bool(record.get("success"))
+        self.invalid += not record.get("valid_plan", True)
+        if not record.get("success"):
+            self.reasons[str(record.get("reason") or "unknown")] += 1
+        self.prompt_tokens += int(record.get("prompt_tokens") or 0)
+        self.completion_tokens += int(record.get("completion_tokens") or 0)
+        seconds = record.get("seconds") or {}
+        self.llm_seconds += float(seconds.get("prefill", 0.0)) + float(seconds.get("decode", 0.0))
+        self.seconds += float(seconds.get("total", 0.0))
+
+    @property
+    def rate(self) -> float:
+        return self.successes / self.n if self.n else 0.0
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        return wilson_interval(self.successes, self.n)
+
+    @property
+    def invalid_rate(self) -> float:
+        return self.invalid / self.n if self.n else 0.0
+
+    @property
+    def tokens_per_second(self) -> float:
+        return self.completion_tokens / self.llm_seconds if self.llm_seconds > 0 else 0.0
+
+    def mean(self, total: float) -> float:
+        return total / self.n if self.n else 0.0
+
+
+@dataclass
+class Results:
+    """Every record grouped: by (task, level, column) and by column."""
+
+    cells: dict[tuple[str, str, Column], Stats] = field(default_factory=dict)
+    columns: dict[Column, Stats] = field(default_factory=dict)
+
+    def column_list(self) -> list[Column]:
+        return sorted(self.columns, key=Column.sort_key)
+
+    def get(self, task: str, level: str, column: Column) -> Stats | None:
+        return self.cells.get((task, level, column))
+
+    def pairs(self) -> list[tuple[str, str]]:
+        """(task, level) pairs that have records, in the kit's task order."""
+        from nlap_local.tasks import TASK_IDS
+
+        found = {(t, lv) for t, lv, _ in self.cells}
+        return sorted(found, key=lambda p: (TASK_IDS.index(p[0]) if p[0] in TASK_IDS else 99, p[1]))
+
+    def average(self, rows: Sequence[tuple[str, str]], column: Column) -> tuple[float | None, int]:
+        """The paper's average (unweighted mean of per-task rates) over the rows with data; and how many had."""
+        rates = [s.rate for t, lv in rows if (s := self.get(t, lv, column)) is not None and s.n]
+        return (mean_of_rates(rates) if rates else None, len(rates))
+
+
+def aggregate(records: Iterable[Mapping[str, Any]]) -> Results:
+    """Group records into Results."""
+    results = Results()
+    for record in records:
+        column = Column(str(record["model"]), str(record["condition"]), str(record["describer"]))
+        key = (str(record["task"]), str(record["level"]), column)
+        results.cells.setdefault(key, Stats()).add(record)
+        results.columns.setdefault(column, Stats()).add(record)
+    return results

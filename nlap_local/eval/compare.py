@@ -1,0 +1,69 @@
+"""`nlap compare RUN...`: a leaderboard of models: success per level, CoT gain with its interval, invalid outputs, speed."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from nlap_local.eval.aggregate import Column, Results, aggregate
+from nlap_local.eval.report import Table, percent
+from nlap_local.eval.stats import newcombe_difference
+from nlap_local.eval.store import cell_key
+
+
+def merged_records(run_dirs: Sequence[Path]) -> list[dict[str, Any]]:
+    """The records of every run, the first one of each cell kept (runs sharing cells are not double counted)."""
+    from nlap_local.eval.report import load_results
+
+    seen: set[tuple[str, ...]] = set()
+    out = []
+    for run_dir in run_dirs:
+        for record in load_results(run_dir)[1]:
+            key = cell_key(record)
+            if key not in seen:
+                seen.add(key)
+                out.append({**record, "_run": run_dir.name})
+    return out
+
+
+def level_means(results: Results, column: Column, levels: Sequence[str]) -> list[float | None]:
+    """Per level: the paper's average (mean of per-task rates) over the tasks this column ran there."""
+    out = []
+    for level in levels:
+        pairs = [p for p in results.pairs() if p[1] == level]
+        out.append(results.average(pairs, column)[0])
+    return out
+
+
+def cot_gain(results: Results, column: Column) -> str:
+    """On a cot row: cot minus no_cot success (pooled episodes) in points, with Newcombe's 95 % interval."""
+    if column.condition != "cot":
+        return ""
+    other = Column(column.model, "no_cot", column.describer)
+    if other not in results.columns:
+        return ""
+    a, b = results.columns[column], results.columns[other]
+    d, low, high = newcombe_difference(a.successes, a.n, b.successes, b.n)
+    return f"{100 * d:+.0f} [{100 * low:+.0f}, {100 * high:+.0f}]"
+
+
+def leaderboard(records: Sequence[dict[str, Any]]) -> Table:
+    """One row per model x condition, best overall first."""
+    results = aggregate(records)
+    levels = sorted({lv for _, lv in results.pairs()})
+    rows = []
+    for column in results.column_list():
+        s = results.columns[column]
+        means = level_means(results, column, levels)
+        known = [m for m in means if m is not None]
+        overall = sum(known) / len(known) if known else 0.0
+        rows.append((overall, (column.label, *("-" if m is None else percent(m) for m in means), percent(overall),
+                               cot_gain(results, column), str(s.n), f"{percent(s.invalid_rate)} %",
+                               f"{s.tokens_per_second:.1f}" if s.llm_seconds else "-", f"{s.mean(s.seconds):.2f}")))
+    rows.sort(key=lambda r: -r[0])
+    header = ("model / condition", *(f"{lv} %" for lv in levels), "mean %", "CoT gain (pts, 95 %)", "episodes",
+              "invalid output", "tokens/s", "s/episode")
+    return Table("Leaderboard", header, tuple(r[1] for r in rows),
+                 "Per level: the unweighted mean of per-task success rates (the paper's average). CoT gain: cot "
+                 "minus no_cot over all episodes of the model, with Newcombe's hybrid score interval.")

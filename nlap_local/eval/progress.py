@@ -1,0 +1,102 @@
+"""The live sweep bar on stderr: episodes done / total, running success rate, tokens/s and ETA."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Mapping
+from typing import Any
+
+
+class Tally:
+    """Running counts over the records finished in this session (resumed ones count toward done only)."""
+
+    def __init__(self, total: int, done: int) -> None:
+        self.total, self.done, self.resumed = total, done, done
+        self.successes = self.finished = 0
+        self.tokens = 0
+        self.llm_seconds = 0.0
+        self.started = time.perf_counter()
+
+    def add(self, record: Mapping[str, Any]) -> None:
+        self.done += 1
+        self.finished += 1
+        self.successes += bool(record.get("success"))
+        seconds = record.get("seconds") or {}
+        if record.get("completion_tokens") and (seconds.get("prefill", 0) + seconds.get("decode", 0)) > 0:
+            self.tokens += int(record["completion_tokens"])
+            self.llm_seconds += float(seconds.get("prefill", 0)) + float(seconds.get("decode", 0))
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / self.finished if self.finished else 0.0
+
+    @property
+    def tokens_per_second(self) -> float:
+        """Completion tokens per second of model time (prefill + decode)."""
+        return self.tokens / self.llm_seconds if self.llm_seconds else 0.0
+
+    @property
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.started
+
+    def eta(self) -> float | None:
+        """Seconds left at this session's pace; None before the first episode."""
+        if not self.finished:
+            return None
+        return self.elapsed / self.finished * (self.total - self.done)
+
+    def line(self) -> str:
+        eta = self.eta()
+        return (f"{self.done}/{self.total} episodes, success {100 * self.success_rate:.1f} % of "
+                f"{self.finished} run now, {self.tokens_per_second:.1f} tok/s, "
+                f"ETA {_clock(eta) if eta is not None else '?'}")
+
+
+class SweepBar:
+    """A rich bar when stderr is a terminal, else one plain line every `every` seconds (logs stay readable)."""
+
+    def __init__(self, tally: Tally, enabled: bool = True, every: float = 10.0) -> None:
+        self.tally, self.enabled, self.every = tally, enabled, every
+        self._progress: Any = None
+        self._task: Any = None
+        self._last = 0.0
+
+    def __enter__(self) -> SweepBar:
+        if self.enabled and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+            self._progress = Progress(TextColumn("eval"), BarColumn(), MofNCompleteColumn(),
+                                      TextColumn("{task.fields[info]}"), console=Console(file=sys.stderr))
+            self._progress.start()
+            self._task = self._progress.add_task("eval", total=self.tally.total, completed=self.tally.done,
+                                                 info="")
+        return self
+
+    def update(self, record: Mapping[str, Any]) -> None:
+        self.tally.add(record)
+        if self._progress is not None:
+            t = self.tally
+            eta = t.eta()
+            info = (f"success {100 * t.success_rate:.0f} %  {t.tokens_per_second:.1f} tok/s  "
+                    f"ETA {_clock(eta) if eta is not None else '?'}  {record.get('task')} {record.get('model')}")
+            self._progress.update(self._task, completed=t.done, info=info)
+        elif self.enabled and (time.perf_counter() - self._last >= self.every or self.tally.done == self.tally.total):
+            self._last = time.perf_counter()
+            print(f"eval: {self.tally.line()}", file=sys.stderr, flush=True)
+
+    def note(self, message: str) -> None:
+        if self._progress is not None:
+            self._progress.console.print(message, markup=False, highlight=False)
+        elif self.enabled:
+            print(message, file=sys.stderr, flush=True)
+
+    def __exit__(self, *exc: object) -> None:
+        if self._progress is not None:
+            self._progress.stop()
+
+
+def _clock(seconds: float) -> str:
+    seconds = round(seconds)
+    return f"{seconds // 3600}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"

@@ -1,0 +1,184 @@
+"""Sweep configuration: tasks x levels x seeds x models x conditions x describers, from TOML or flags."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from nlap_local.core.errors import ConfigError
+from nlap_local.core.registry import unknown_name
+from nlap_local.core.tomlfile import TableReader, load_toml
+from nlap_local.eval.paper import PAPER_TASKS
+
+# Baselines are chosen like models. oracle: the task's privileged oracle on the simulator (no text);
+# random: uniformly random schema-valid plans through the planner path; perfect-text: the oracle's plan
+# written as model text through the planner path (the ceiling of the text interface).
+ORACLE, RANDOM, PERFECT = "oracle", "random", "perfect-text"
+BASELINES = (ORACLE, RANDOM, PERFECT)
+BASELINE_ALIASES = {"perfect_text": PERFECT, "perfect": PERFECT, "rand": RANDOM}
+NO_CONDITION = "-"  # baselines ignore the prompt condition; one cell per episode
+TASK_SETS = ("paper", "all")
+LEVEL_CHOICES = ("paper", "all", "L1", "L2", "L3", "L4")
+SWEEP_KEYS = ("name", "tasks", "levels", "episodes", "first_seed", "models", "conditions", "describers",
+              "backend", "max_tokens", "workers", "transcripts", "gifs")
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """One sweep. `levels` "paper" runs each task at its first level (L1 for the paper's placement
+    tasks, L4 for its novel tasks); "all" at every level it exists at; else the listed levels
+    (a task missing from a level is skipped there). Seeds are first_seed .. first_seed + episodes - 1."""
+
+    tasks: tuple[str, ...] = PAPER_TASKS
+    levels: tuple[str, ...] = ("paper",)
+    episodes: int = 3
+    first_seed: int = 0
+    models: tuple[str, ...] = ("smollm2-135m-instruct-q4_1",)
+    conditions: tuple[str, ...] = ("cot", "no_cot")
+    describers: tuple[str, ...] = ("ground_truth",)
+    backend: str | None = None
+    max_tokens: int = 1024
+    workers: int = 1  # processes for the non-LLM baselines; model inference always runs in one process
+    transcripts: bool = True  # one JSON transcript per model episode (prompt, output, steps)
+    gifs: bool = False  # top-view GIFs for the transcripts (costs a render per action)
+    name: str = "sweep"
+    source: str = field(default="flags", compare=False)
+
+    @property
+    def seeds(self) -> range:
+        return range(self.first_seed, self.first_seed + self.episodes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "tasks": list(self.tasks), "levels": list(self.levels), "episodes": self.episodes,
+                "first_seed": self.first_seed, "models": list(self.models), "conditions": list(self.conditions),
+                "describers": list(self.describers), "backend": self.backend, "max_tokens": self.max_tokens,
+                "workers": self.workers, "transcripts": self.transcripts, "gifs": self.gifs}
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One episode of a sweep; its key fields are the store's CELL_FIELDS."""
+
+    task: str
+    level: str
+    seed: int
+    model: str
+    condition: str
+    describer: str
+
+    @property
+    def key(self) -> tuple[str, ...]:
+        return (self.task, self.level, str(self.seed), self.model, self.condition, self.describer)
+
+    @property
+    def is_baseline(self) -> bool:
+        return self.model in BASELINES
+
+
+def canonical_model(name: str) -> str:
+    """A baseline's id (with its aliases) or a catalog model id; unknown names suggest the closest."""
+    name = BASELINE_ALIASES.get(name, name)
+    if name in BASELINES:
+        return name
+    from nlap_local.backends.catalog import load_catalog
+
+    ids = list(load_catalog())
+    if name not in ids:
+        raise unknown_name("model", name, [*ids, *BASELINES])
+    return name
+
+
+def resolve_tasks(names: Iterable[str]) -> tuple[str, ...]:
+    """Task sets ("paper", "all") and task names (ids, numbers, aliases) -> task ids, in order, no repeats."""
+    from nlap_local.tasks import TASK_IDS, canonical
+
+    out: list[str] = []
+    for name in names:
+        expanded = PAPER_TASKS if name == "paper" else TASK_IDS if name == "all" else (canonical(name),)
+        out.extend(t for t in expanded if t not in out)
+    if not out:
+        raise ConfigError("A sweep needs at least one task.")
+    return tuple(out)
+
+
+def task_levels(task: str, levels: Sequence[str]) -> list[str]:
+    """The levels `task` runs at in a sweep asking for `levels`."""
+    from nlap_local.tasks.pools import LEVEL_TASKS
+
+    have = [lv for lv, tasks in LEVEL_TASKS.items() if task in tasks]
+    out: list[str] = []
+    for level in levels:
+        chosen = have[:1] if level == "paper" else have if level == "all" else [level] if level in have else []
+        out.extend(lv for lv in chosen if lv not in out)
+    return out
+
+
+def validate(config: SweepConfig) -> SweepConfig:
+    """Check names and numbers; returns the config with canonical task and model ids."""
+    from nlap_local.perception import DESCRIBERS
+    from nlap_local.policy.prompts import condition_names, load_condition
+
+    if config.episodes < 1:
+        raise ConfigError(f"episodes must be at least 1, not {config.episodes}.")
+    if config.workers < 1:
+        raise ConfigError(f"workers must be at least 1, not {config.workers}.")
+    for level in config.levels:
+        if level not in LEVEL_CHOICES:
+            raise unknown_name("level", level, LEVEL_CHOICES)
+    for condition in config.conditions:
+        if condition not in condition_names():
+            load_condition(condition)  # raises with suggestions
+    describers = tuple(dict.fromkeys(DESCRIBERS.canonical(d) for d in config.describers))
+    if not config.models or not config.conditions or not config.describers:
+        raise ConfigError("A sweep needs at least one model, one condition and one describer.")
+    models = tuple(dict.fromkeys(canonical_model(m) for m in config.models))
+    return replace(config, tasks=resolve_tasks(config.tasks), models=models, describers=describers)
+
+
+def cells(config: SweepConfig) -> list[Cell]:
+    """Every episode of the sweep, in run order: per model, per condition, per task, then seeds.
+
+    Episodes that share a system prompt and an example (same model, condition and task) run back to back,
+    so llama.cpp reuses the KV state of that common prefix; baselines run once per episode, not per condition.
+    """
+    out: list[Cell] = []
+    for model in config.models:
+        conditions = (NO_CONDITION,) if model in BASELINES else config.conditions
+        for condition in conditions:
+            for describer in ([config.describers[0]] if model == ORACLE else config.describers):
+                for task in config.tasks:
+                    for level in task_levels(task, config.levels):
+                        out.extend(Cell(task, level, seed, model, condition, describer) for seed in config.seeds)
+    return out
+
+
+def load_sweep(path: Path) -> SweepConfig:
+    """Read a sweep TOML file; unknown keys, wrong types and unknown names are errors naming file and line."""
+    data, text = load_toml(path)
+    reader = TableReader(path, text, data)
+    reader.check_keys(SWEEP_KEYS)
+    base = SweepConfig()
+
+    def names(key: str, default: tuple[str, ...]) -> tuple[str, ...]:
+        value = reader.get(key, (str, list), list(default))
+        values = [value] if isinstance(value, str) else value
+        if not all(isinstance(v, str) for v in values):
+            raise reader.fail(key, "must be a string or a list of strings")
+        return tuple(values)
+
+    try:
+        config = SweepConfig(
+            tasks=names("tasks", ("paper",)), levels=names("levels", base.levels),
+            episodes=reader.get("episodes", int, base.episodes), first_seed=reader.get("first_seed", int, 0),
+            models=names("models", base.models), conditions=names("conditions", base.conditions),
+            describers=names("describers", base.describers), backend=reader.get("backend", str, None),
+            max_tokens=reader.get("max_tokens", int, base.max_tokens), workers=reader.get("workers", int, 1),
+            transcripts=reader.get("transcripts", bool, True), gifs=reader.get("gifs", bool, False),
+            name=reader.get("name", str, path.stem), source=str(path))
+        return validate(config)
+    except ConfigError as exc:
+        if str(path) in exc.message:
+            raise
+        raise ConfigError(f"{path}: {exc.message}", hint=exc.hint) from exc
