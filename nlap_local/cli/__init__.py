@@ -22,6 +22,9 @@ COMMANDS = {
     "show": "nlap_local.cli.tasks:show",
     "describe": "nlap_local.cli.describe:describe",
     "episode": "nlap_local.cli.episode:episode",
+    "eval": "nlap_local.cli.eval:eval_command",
+    "report": "nlap_local.cli.eval:report",
+    "compare": "nlap_local.cli.eval:compare",
 }
 
 
