@@ -32,7 +32,13 @@ def generate(prompt: str, model_id: str | None, backend: str | None, schema_file
              delimiter: str, reasoning_chars: int, system: str | None, max_tokens: int, temperature: float,
              seed: int, base_url: str | None, dialect: str | None, as_json: bool) -> None:
     """Generate a reply to PROMPT. The text goes to stdout, token counts and speeds to stderr."""
-    from nlap_local.backends import GenerationRequest, OutputConstraint, ReasoningPrefix, Sampling, load_backend
+    from nlap_local.backends import (
+        GenerationRequest,
+        OutputConstraint,
+        ReasoningPrefix,
+        Sampling,
+        load_backend,
+    )
 
     constraint = None
     if schema_file is not None:
