@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -186,6 +186,10 @@ class Task:
             return StepResult(True, False, "all goals achieved", state.step)
         agent = [a for g, a in zip(tracker.goals, tracker.achieved, strict=True) if not g.oracle_only]
         return StepResult(False, False, f"{sum(agent)} of {len(agent)} goals achieved", state.step)
+
+    def watch(self, episode: Episode) -> Callable[[], None] | None:
+        """A check to run every few physics steps while a primitive moves things (sweep constraints)."""
+        return None
 
     def oracle(self, episode: Episode) -> Action | None:
         """Next action: move the pending object farthest from its nearest target onto that target."""

@@ -19,6 +19,7 @@ if TYPE_CHECKING:
     from nlap_local.tasks.base import Task
 
 ACTION_LOW, ACTION_HIGH = (0.25, -0.5), (0.75, 0.5)
+WATCH_EVERY = 10  # physics steps between constraint checks during a push (the original: ~25, spec 9.2)
 
 
 @dataclass
@@ -114,6 +115,7 @@ class Episode:
         """Run one primitive, update the goals and return the task's verdict (a no-op once done)."""
         from nlap_local.sim.effectors import pick_and_place, push
         from nlap_local.sim.types import SimError
+        from nlap_local.sim.world import Observer
 
         if self.result.done:
             return self.result
@@ -122,7 +124,9 @@ class Episode:
         start, end = action.start, action.end
         try:
             if self.spec.primitive == SWEEP:
-                report = push(self.world, (start.x, start.y), (end.x, end.y))
+                watch = self.task.watch(self)
+                observer = None if watch is None else Observer(lambda _step: watch(), every=WATCH_EVERY)
+                report = push(self.world, (start.x, start.y), (end.x, end.y), observer=observer)
             else:
                 report = pick_and_place(self.world, (start.x, start.y), (end.x, end.y), pick_yaw=start.yaw,
                                         place_yaw=end.yaw)

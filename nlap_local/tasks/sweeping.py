@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -38,7 +38,6 @@ PROP_YAW = -math.pi / 2
 BLADE_HALF_T, BLADE_HALF_W = 0.0025, 0.025
 MARGIN = 0.002
 WORST = BLOCK / 2 * math.sqrt(2)  # half extent of a block seen along its diagonal
-PATH_STEP = 0.005
 SIDESTEPS = tuple((r * math.cos(math.radians(a)), r * math.sin(math.radians(a)))
                   for r in (0.045, 0.07) for a in range(0, 360, 30))
 
@@ -61,22 +60,6 @@ def all_inside(pose: Pose, zone: Zone) -> bool:
 
 def any_inside(pose: Pose, zone: Zone) -> bool:
     return any(zone.contains(x, y) for x, y in sample_points(pose))
-
-
-def touched_on_the_way(before: Pose, after: Pose, zone: Zone) -> bool:
-    """Did the block touch `zone` on the straight path between two poses?
-
-    The sim's push reports no intermediate states, so the constraint check of spec 5.12 (every ~25
-    physics steps during motion) is approximated by interpolating the block's motion in 5 mm steps.
-    """
-    n = max(1, math.ceil(math.hypot(after.x - before.x, after.y - before.y) / PATH_STEP))
-    for k in range(n + 1):
-        t = k / n
-        pose = Pose(before.x + t * (after.x - before.x), before.y + t * (after.y - before.y), 0.0,
-                    after.yaw if k == n else before.yaw)
-        if any_inside(pose, zone):
-            return True
-    return False
 
 
 def extent(yaw: float, direction: np.ndarray) -> float:
@@ -193,7 +176,7 @@ class SweepTask(Task):
             if not tracker.achieved[i] and all_inside(poses[goal.obj], zone):
                 tracker.achieved[i] = True  # counted once, never uncounted (spec 5.12)
         swept = [g.obj for g in tracker.goals]
-        if any(touched_on_the_way(state.previous.get(k, poses[k]), poses[k], constraint) for k in swept):
+        if any(any_inside(poses[k], constraint) for k in swept):
             state.extra["violated"] = True
         achieved = sum(tracker.achieved)
         reason = None
@@ -210,6 +193,20 @@ class SweepTask(Task):
         if achieved == count:
             return StepResult(True, False, f"{count} block(s) swept into the zone", state.step)
         return StepResult(False, False, f"{achieved} of {count} blocks in the zone", state.step)
+
+    def watch(self, episode: Episode) -> Callable[[], None]:
+        """During a push: latch the constraint as violated once any swept block touches the line."""
+        constraint = episode.spec.param("constraint")
+        assert isinstance(constraint, Zone)
+        swept = [g.obj for g in episode.spec.goals]
+
+        def check() -> None:
+            if not episode.state.extra.get("violated"):
+                poses = episode.poses()
+                if any(any_inside(poses[k], constraint) for k in swept):
+                    episode.state.extra["violated"] = True
+
+        return check
 
     # -- oracle -----------------------------------------------------------------------------------------
     def spots(self, zone: Zone) -> list[tuple[float, float]]:

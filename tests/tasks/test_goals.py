@@ -16,7 +16,7 @@ from nlap_local.tasks.goals import (
 )
 from nlap_local.tasks.placement import Occupancy, hollow_conflict, sample_pose
 from nlap_local.tasks.spec import Goal, ObjectSpec, Pose, Target, Zone
-from nlap_local.tasks.sweeping import all_inside, any_inside, touched_on_the_way
+from nlap_local.tasks.sweeping import all_inside, any_inside, segment_hits_box
 
 
 def test_position_tolerance_is_strict() -> None:
@@ -56,8 +56,9 @@ def test_sweep_zone_needs_every_sample_point() -> None:
     assert all_inside(Pose(0.45, 0.0, 0, 0.7), zone)
     assert not all_inside(Pose(0.405, 0.0), zone) and any_inside(Pose(0.405, 0.0), zone)
     line = Zone(0.34, 0.38, -0.17, 0.17)
-    assert touched_on_the_way(Pose(0.45, 0.0), Pose(0.30, 0.0), line)  # crossed the line and left it behind
-    assert not touched_on_the_way(Pose(0.6, 0.0), Pose(0.45, 0.0), line)
+    assert segment_hits_box(np.array([0.45, 0.0]), np.array([0.30, 0.0]), line, 0.02)  # the oracle's route check
+    assert not segment_hits_box(np.array([0.6, 0.0]), np.array([0.45, 0.0]), line, 0.02)
+    assert not segment_hits_box(np.array([0.45, 0.2]), np.array([0.30, 0.2]), line, 0.02)
 
 
 def test_placement_sampler_keeps_objects_apart() -> None:
