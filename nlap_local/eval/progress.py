@@ -11,16 +11,25 @@ from typing import Any
 class Tally:
     """Running counts over the records finished in this session (resumed ones count toward done only)."""
 
-    def __init__(self, total: int, done: int) -> None:
+    def __init__(self, total: int, done: int, todo_by_kind: Mapping[str, int] | None = None) -> None:
         self.total, self.done, self.resumed = total, done, done
         self.successes = self.finished = 0
         self.tokens = 0
         self.llm_seconds = 0.0
         self.started = time.perf_counter()
+        # "model" and "baseline" episodes differ by 100x in cost: the ETA paces each kind on its own
+        self.todo = dict(todo_by_kind or {"episode": total - done})
+        self.spent: dict[str, float] = {}
+        self.count: dict[str, int] = {}
+        self.wins: dict[str, int] = {}
 
-    def add(self, record: Mapping[str, Any]) -> None:
+    def add(self, record: Mapping[str, Any], kind: str = "episode") -> None:
         self.done += 1
         self.finished += 1
+        self.todo[kind] = max(0, self.todo.get(kind, 0) - 1)
+        self.spent[kind] = self.spent.get(kind, 0.0) + float((record.get("seconds") or {}).get("total", 0.0))
+        self.count[kind] = self.count.get(kind, 0) + 1
+        self.wins[kind] = self.wins.get(kind, 0) + bool(record.get("success"))
         self.successes += bool(record.get("success"))
         seconds = record.get("seconds") or {}
         if record.get("completion_tokens") and (seconds.get("prefill", 0) + seconds.get("decode", 0)) > 0:
@@ -40,17 +49,25 @@ class Tally:
     def elapsed(self) -> float:
         return time.perf_counter() - self.started
 
+    def success_text(self) -> str:
+        """Success so far per kind of episode: "model 12 % of 25, baseline 98 % of 60"."""
+        parts = [f"{kind} {100 * self.wins[kind] / n:.0f} % of {n}" for kind, n in sorted(self.count.items()) if n]
+        return ", ".join(parts) or "-"
+
     def eta(self) -> float | None:
-        """Seconds left at this session's pace; None before the first episode."""
-        if not self.finished:
-            return None
-        return self.elapsed / self.finished * (self.total - self.done)
+        """Seconds left at this session's pace per kind of episode; None while a kind left has no pace yet."""
+        left = 0.0
+        for kind, todo in self.todo.items():
+            if todo and not self.count.get(kind):
+                return None
+            if todo:
+                left += self.spent[kind] / self.count[kind] * todo
+        return left
 
     def line(self) -> str:
         eta = self.eta()
-        return (f"{self.done}/{self.total} episodes, success {100 * self.success_rate:.1f} % of "
-                f"{self.finished} run now, {self.tokens_per_second:.1f} tok/s, "
-                f"ETA {_clock(eta) if eta is not None else '?'}")
+        return (f"{self.done}/{self.total} episodes; success {self.success_text()}; "
+                f"{self.tokens_per_second:.1f} tok/s; ETA {_clock(eta) if eta is not None else '?'}")
 
 
 class SweepBar:
@@ -74,12 +91,12 @@ class SweepBar:
                                                  info="")
         return self
 
-    def update(self, record: Mapping[str, Any]) -> None:
-        self.tally.add(record)
+    def update(self, record: Mapping[str, Any], kind: str = "episode") -> None:
+        self.tally.add(record, kind)
         if self._progress is not None:
             t = self.tally
             eta = t.eta()
-            info = (f"success {100 * t.success_rate:.0f} %  {t.tokens_per_second:.1f} tok/s  "
+            info = (f"success {t.success_text()}  {t.tokens_per_second:.1f} tok/s  "
                     f"ETA {_clock(eta) if eta is not None else '?'}  {record.get('task')} {record.get('model')}")
             self._progress.update(self._task, completed=t.done, info=info)
         elif self.enabled and (time.perf_counter() - self._last >= self.every or self.tally.done == self.tally.total):

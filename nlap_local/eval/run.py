@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 from nlap_local.core.errors import NlapError
 from nlap_local.eval.progress import SweepBar, Tally
 from nlap_local.eval.store import RecordStore
-from nlap_local.eval.sweep import Cell, SweepConfig, cells
+from nlap_local.eval.sweep import BASELINES, Cell, SweepConfig, cells
 
 if TYPE_CHECKING:
     from nlap_local.backends.protocol import Backend
@@ -78,7 +78,8 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
             for r in loaded.records}
     todo = [c for c in cells(config) if c.key not in done]
     total = len(cells(config))
-    tally = Tally(total, total - len(todo))
+    kinds = {"baseline": sum(c.is_baseline for c in todo), "model": sum(not c.is_baseline for c in todo)}
+    tally = Tally(total, total - len(todo), kinds)
     clock = time.perf_counter()
     with SweepBar(tally, enabled=progress) as bar:
         if loaded.torn_tail_bytes:
@@ -88,7 +89,7 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
         try:
             for record in _records(config, run_dir, todo, factory):
                 store.append(record)
-                bar.update(record)
+                bar.update(record, "baseline" if record["model"] in BASELINES else "model")
                 if on_record:
                     on_record(record)
         except KeyboardInterrupt:

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from nlap_local.core.errors import ConfigError
+from nlap_local.core.errors import ConfigError, NlapError
 from nlap_local.core.registry import unknown_name
 from nlap_local.core.tomlfile import TableReader, load_toml
 from nlap_local.eval.paper import PAPER_TASKS
@@ -178,7 +178,8 @@ def load_sweep(path: Path) -> SweepConfig:
             transcripts=reader.get("transcripts", bool, True), gifs=reader.get("gifs", bool, False),
             name=reader.get("name", str, path.stem), source=str(path))
         return validate(config)
-    except ConfigError as exc:
+    except NlapError as exc:  # unknown names, bad counts: say which file they came from
         if str(path) in exc.message:
             raise
-        raise ConfigError(f"{path}: {exc.message}", hint=exc.hint) from exc
+        exc.message = f"{path}: {exc.message}"
+        raise
