@@ -9,7 +9,8 @@ import click
 
 from nlap_local.cli.output import emit_json, emit_table, json_option
 
-PERFECT = "perfect_text"
+PERFECT = "perfect-text"  # the name `nlap eval` uses too
+PERFECT_NAMES = (PERFECT, "perfect_text", "perfect")
 
 
 @click.command("episode")
@@ -61,7 +62,7 @@ def episode(task_name: str, seed: int, level: str | None, model_id: str | None, 
 
 
 def _backend(model_id: str | None, backend: str | None) -> Any:
-    if model_id == PERFECT:
+    if model_id in PERFECT_NAMES:
         return None
     from nlap_local.backends.factory import load_backend
 

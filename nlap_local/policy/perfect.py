@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from nlap_local.tasks.episode import Episode
     from nlap_local.tasks.spec import EpisodeSpec
 
-PERFECT_MODEL = "perfect_text"
+PERFECT_MODEL = "perfect-text"
 PERFECT_REASONING = ("This plan is the privileged oracle's, written in the description's coordinates.",)
 
 

@@ -21,7 +21,7 @@ def test_episode_prints_prompt_output_actions_and_outcome() -> None:
 
 
 def test_episode_json_and_save_write_a_transcript_and_a_gif(tmp_path: Path) -> None:
-    out = nlap("episode", "--task", "rearrange_then_restore", "--model", "perfect_text", "--condition", "no_cot",
+    out = nlap("episode", "--task", "rearrange_then_restore", "--model", "perfect-text", "--condition", "no_cot",
                "--save", str(tmp_path), "--json")
     assert out.returncode == 0, out.stderr
     doc = json.loads(out.stdout)
@@ -44,4 +44,4 @@ def test_episode_names_suggest_the_closest() -> None:
 
 def test_episode_help() -> None:
     out = nlap("episode", "--help")
-    assert out.returncode == 0 and "--condition" in out.stdout and "perfect_text" in out.stdout
+    assert out.returncode == 0 and "--condition" in out.stdout and "perfect-text" in out.stdout
