@@ -11,6 +11,7 @@ if TYPE_CHECKING:
 
 FRAME_MS = 900
 GIF_SCALE = 3
+CAPTION_PX = 18
 
 
 def save_run(run: EpisodeRun, folder: Path, provenance: dict[str, Any] | None = None) -> list[Path]:
@@ -21,15 +22,37 @@ def save_run(run: EpisodeRun, folder: Path, provenance: dict[str, Any] | None = 
     paths = [stem.with_suffix(".json")]
     paths[0].write_text(json.dumps(document, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
     if run.frames:
-        paths.append(write_gif(run.frames, stem.with_suffix(".gif")))
+        paths.append(write_gif(run.frames, stem.with_suffix(".gif"), captions(run)))
     return paths
 
 
-def write_gif(frames: Any, path: Path) -> Path:
-    """An animated GIF of RGB frames (H, W, 3 uint8), enlarged so the 256 x 128 views are readable."""
-    from PIL import Image
+def captions(run: EpisodeRun) -> list[str]:
+    """One line per frame: the start, then each action with what became of it."""
+    lines = [f"{run.task} {run.level} seed {run.seed}: before any action"]
+    for step in run.outcome.steps:
+        a = step.planned
+        lines.append(f"after action {step.index + 1}: {a.action_type} id {a.target_object_id} "
+                     f"({a.start.x:.0f}, {a.start.y:.0f}) -> ({a.end.x:.0f}, {a.end.y:.0f}): "
+                     f"{', '.join(step.issues) or 'ok'}")
+    if lines:
+        verdict = "SUCCESS" if run.outcome.success else f"FAILED ({run.outcome.reason})"
+        lines[-1] += f" | {verdict}"
+    return lines
 
-    images = [Image.fromarray(frame).resize((frame.shape[1] * GIF_SCALE, frame.shape[0] * GIF_SCALE),
-                                            Image.Resampling.NEAREST) for frame in frames]
+
+def write_gif(frames: Any, path: Path, lines: list[str] | None = None) -> Path:
+    """An animated GIF of RGB frames (H, W, 3 uint8), enlarged so the 256 x 128 views are readable, each
+    with its caption above (which also keeps an unchanged scene as its own frame)."""
+    from PIL import Image, ImageDraw
+
+    images = []
+    for k, frame in enumerate(frames):
+        view = Image.fromarray(frame).resize((frame.shape[1] * GIF_SCALE, frame.shape[0] * GIF_SCALE),
+                                             Image.Resampling.NEAREST)
+        canvas = Image.new("RGB", (view.width, view.height + CAPTION_PX), "white")
+        canvas.paste(view, (0, CAPTION_PX))
+        if lines and k < len(lines):
+            ImageDraw.Draw(canvas).text((4, 4), lines[k], fill="black")
+        images.append(canvas)
     images[0].save(path, save_all=True, append_images=images[1:], duration=FRAME_MS, loop=0)
     return path

@@ -29,8 +29,12 @@ def test_episode_json_and_save_write_a_transcript_and_a_gif(tmp_path: Path) -> N
     assert len(doc["outcome"]["steps"]) == len(doc["plan"]["actions"]) >= 2
     saved = json.loads((tmp_path / "rearrange_then_restore-L1-seed0.json").read_text())
     assert saved["provenance"]["condition"] == "no_cot" and saved["prompt"]["user"].endswith("OUTPUT:")
-    gif = (tmp_path / "rearrange_then_restore-L1-seed0.gif").read_bytes()
-    assert gif[:6] == b"GIF89a"
+    gif = tmp_path / "rearrange_then_restore-L1-seed0.gif"
+    assert gif.read_bytes()[:6] == b"GIF89a"
+    from PIL import Image
+
+    with Image.open(gif) as image:  # the top view before, then after each action
+        assert image.n_frames == len(doc["outcome"]["steps"]) + 1
 
 
 def test_episode_names_suggest_the_closest() -> None:

@@ -29,3 +29,11 @@ def test_example_reasoning_names_the_ids_its_plan_uses(task: str) -> None:
 
 def test_all_seventeen_examples_exist() -> None:
     assert example_tasks() == sorted(TASK_IDS)
+
+
+@pytest.mark.parametrize("task", TASK_IDS)
+def test_example_reasoning_fits_the_reasoning_field_bounds(task: str) -> None:
+    from nlap_local.policy.schema import MAX_REASONING_STEPS, MAX_STEP_CHARS
+
+    steps = load_example(task).reasoning
+    assert len(steps) <= MAX_REASONING_STEPS and max(len(s) for s in steps) <= MAX_STEP_CHARS
