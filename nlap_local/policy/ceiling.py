@@ -1,7 +1,4 @@
-"""The perfect-text ceiling table: per task and level, how often the oracle's plan, as text, succeeds.
-
-Run: python -m nlap_local.policy.ceiling [--tasks a,b] [--levels L1,L2] [--seeds N] [--json]
-"""
+"""The perfect-text ceiling table: per task and level, how often the oracle's plan, as text, succeeds."""
 
 from __future__ import annotations
 
@@ -64,7 +61,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     from nlap_local.tasks import TASK_IDS, canonical
     from nlap_local.tasks.pools import LEVEL_TASKS
 
-    parser = argparse.ArgumentParser(prog="python -m nlap_local.policy.ceiling", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m nlap_local.policy.ceiling", description=(
+        "The perfect-text ceiling table: the oracle's plan written as model JSON, run through the planner."))
     parser.add_argument("--tasks", default="all")
     parser.add_argument("--levels", default="L1")
     parser.add_argument("--seeds", type=int, default=20)

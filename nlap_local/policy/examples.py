@@ -1,9 +1,7 @@
-"""Regenerate the machine-made half of the in-context examples (description and plan) from fixed seeds.
+"""Regenerate the machine-made half of the in-context examples (description and plan) from fixed seeds."""
 
-Run: python -m nlap_local.policy.examples [TASK ...] [--check]. The reasoning (reasoning.txt) is
-hand-written and never touched; episode.json is written from the real task generator, the real
-ground-truth describer and the oracle's plan in LLM space.
-"""
+# The reasoning (reasoning.txt) is hand-written and never touched; episode.json is written from the real
+# task generator, the real ground-truth describer and the oracle's plan in LLM space.
 
 from __future__ import annotations
 
@@ -80,7 +78,8 @@ def stale(task_id: str, root: Path | None = None) -> list[str]:
 def main(argv: Sequence[str] | None = None) -> None:
     from nlap_local.tasks import TASK_IDS, canonical
 
-    parser = argparse.ArgumentParser(prog="python -m nlap_local.policy.examples", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m nlap_local.policy.examples", description=(
+        "Rewrite prompts/examples/<task>/episode.json from the stored seed; reasoning.txt is left alone."))
     parser.add_argument("tasks", nargs="*", help="task ids (default: all 17)")
     parser.add_argument("--check", action="store_true", help="only report stored examples that are stale")
     args = parser.parse_args(argv)
