@@ -186,7 +186,7 @@ def test_falls_back_to_the_next_source(nlap_home: Path, tmp_path: Path) -> None:
 
 
 def test_hub_source_offline_is_a_clear_error(nlap_home: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    pytest.importorskip("huggingface_hub")
+    import huggingface_hub  # noqa: F401  (the hf extra is part of `make test`)
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
     monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))
     entry = make_entry(tmp_path, b"x" * 10, (HfSource("nobody/nothing-GGUF", "nothing.gguf"),))
