@@ -84,7 +84,7 @@ class SweepBar:
             from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
-            self._progress = Progress(TextColumn("eval"), BarColumn(), MofNCompleteColumn(),
+            self._progress = Progress(TextColumn("eval"), BarColumn(bar_width=20), MofNCompleteColumn(),
                                       TextColumn("{task.fields[info]}"), console=Console(file=sys.stderr))
             self._progress.start()
             self._task = self._progress.add_task("eval", total=self.tally.total, completed=self.tally.done,
@@ -96,8 +96,8 @@ class SweepBar:
         if self._progress is not None:
             t = self.tally
             eta = t.eta()
-            info = (f"success {t.success_text()}  {t.tokens_per_second:.1f} tok/s  "
-                    f"ETA {_clock(eta) if eta is not None else '?'}  {record.get('task')} {record.get('model')}")
+            info = (f"ETA {_clock(eta) if eta is not None else '?'}  {t.tokens_per_second:.1f} tok/s  "
+                    f"success {t.success_text()}")
             self._progress.update(self._task, completed=t.done, info=info)
         elif self.enabled and (time.perf_counter() - self._last >= self.every or self.tally.done == self.tally.total):
             self._last = time.perf_counter()

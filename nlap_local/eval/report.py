@@ -18,6 +18,7 @@ from nlap_local.eval.paper import (
     PLACEMENT_AVERAGE,
     PaperRow,
 )
+from nlap_local.eval.sweep import BASELINES
 
 PLACEMENT_LEVEL, NOVEL_LEVEL = "L1", "L4"
 CSV_FIELDS = ("task", "level", "model", "condition", "describer", "episodes", "successes", "success_rate",
@@ -109,8 +110,10 @@ def outputs_table(results: Results) -> Table:
     for column in results.column_list():
         s = results.columns[column]
         reasons = ", ".join(f"{r} {n}" for r, n in s.reasons.most_common()) or "-"
+        scripted = column.model in BASELINES  # no model: the scripted text's word counts mean nothing
         body.append((column.label, str(s.n), f"{percent(s.rate)} %", f"{percent(s.invalid_rate)} %", reasons,
-                     f"{s.mean(s.prompt_tokens):.0f}", f"{s.mean(s.completion_tokens):.0f}",
+                     "-" if scripted else f"{s.mean(s.prompt_tokens):.0f}",
+                     "-" if scripted else f"{s.mean(s.completion_tokens):.0f}",
                      f"{s.tokens_per_second:.1f}" if s.llm_seconds else "-", f"{s.mean(s.seconds):.2f}"))
     header = ("column", "episodes", "success", "invalid output", "failure reasons (episodes)",
               "mean prompt tokens", "mean completion tokens", "tokens/s", "s/episode")

@@ -40,7 +40,7 @@ class SweepConfig:
     describers: tuple[str, ...] = ("ground_truth",)
     backend: str | None = None
     max_tokens: int = 1024
-    workers: int = 1  # processes for the non-LLM baselines; model inference always runs in one process
+    workers: int = 2  # processes for the baselines (measured: 2 halve their time on 2 cores); models use one
     transcripts: bool = True  # one JSON transcript per model episode (prompt, output, steps)
     gifs: bool = False  # top-view GIFs for the transcripts (costs a render per action)
     name: str = "sweep"
@@ -174,7 +174,7 @@ def load_sweep(path: Path) -> SweepConfig:
             episodes=reader.get("episodes", int, base.episodes), first_seed=reader.get("first_seed", int, 0),
             models=names("models", base.models), conditions=names("conditions", base.conditions),
             describers=names("describers", base.describers), backend=reader.get("backend", str, None),
-            max_tokens=reader.get("max_tokens", int, base.max_tokens), workers=reader.get("workers", int, 1),
+            max_tokens=reader.get("max_tokens", int, base.max_tokens), workers=reader.get("workers", int, base.workers),
             transcripts=reader.get("transcripts", bool, True), gifs=reader.get("gifs", bool, False),
             name=reader.get("name", str, path.stem), source=str(path))
         return validate(config)

@@ -79,7 +79,7 @@ def test_a_second_run_skips_everything_and_writes_nothing(tmp_path: Path) -> Non
 
 def test_two_workers_give_the_same_records_as_one(tmp_path: Path) -> None:
     one, two = tmp_path / "one", tmp_path / "two"
-    run_sweep(sweep(models=("oracle", "random", "perfect-text")), one, progress=False)
+    run_sweep(sweep(models=("oracle", "random", "perfect-text"), workers=1), one, progress=False)
     run_sweep(sweep(models=("oracle", "random", "perfect-text"), workers=2), two, progress=False)
 
     def outcomes(run: Path) -> dict[tuple[str, ...], tuple[object, ...]]:
@@ -139,12 +139,13 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
     command = [sys.executable, "-m", "nlap_local", "eval", "--tasks", "rotate,visual_manipulation", "--episodes",
                "40", "--model", "perfect-text", "--out", str(run_dir), "--quiet", "--no-report"]
-    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, env={**os.environ, "NLAP_DEBUG": ""})
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, env={**os.environ, "NLAP_DEBUG": ""},
+                               start_new_session=True)
     records = run_dir / "records.jsonl"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and (not records.exists() or records.read_bytes().count(b"\n") < 3):
         time.sleep(0.05)
-    process.send_signal(signal.SIGINT)
+    os.killpg(process.pid, signal.SIGINT)  # as a terminal's Ctrl-C does: the whole group, workers included
     _, err = process.communicate(timeout=30)
     assert process.returncode == 130, err
     assert "Traceback" not in err and "resume" in err and str(run_dir) in err
