@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 from nlap_local.core.errors import NlapError
 from nlap_local.eval.progress import SweepBar, Tally
-from nlap_local.eval.store import RecordStore
+from nlap_local.eval.store import RecordStore, cell_key
 from nlap_local.eval.sweep import BASELINES, Cell, SweepConfig, cells
 
 if TYPE_CHECKING:
@@ -74,8 +74,7 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
     _write_config(run_dir, config)
     store = store_for(run_dir)
     loaded = store.load()
-    done = {tuple(str(r[f]) for f in ("task", "level", "seed", "model", "condition", "describer"))
-            for r in loaded.records}
+    done = {cell_key(r) for r in loaded.records}
     todo = [c for c in cells(config) if c.key not in done]
     total = len(cells(config))
     kinds = {"baseline": sum(c.is_baseline for c in todo), "model": sum(not c.is_baseline for c in todo)}
