@@ -8,8 +8,8 @@ MODEL  ?= smollm2-135m-instruct-q4_1
 # wheel, so only the first install on a machine pays for it.
 export CMAKE_ARGS ?= $(shell sh scripts/llama-cmake-args)
 PIP    := $(BIN)/python -m pip --disable-pip-version-check
-# Benchmarks registered by later work (nlap bench NAME); `make bench` runs each.
-BENCHES ?=
+# The benchmarks `make bench` runs, in order (each is `nlap bench NAME`).
+BENCHES ?= sim backends
 
 .PHONY: help test reproduce-small reproduce lint bench golden clean-venv
 
