@@ -30,7 +30,9 @@ LIGHT = [
     "nlap_local.backends", "nlap_local.policy", "nlap_local.eval", "nlap_local.cli",
     "nlap_local.backends.catalog", "nlap_local.backends.fetch", "nlap_local.backends.gguf_header",
     "nlap_local.tasks.spec", "nlap_local.perception.description", "nlap_local.sim.vocab",
-    "nlap_local.backends.protocol", "nlap_local.backends.constraint",
+    "nlap_local.backends.protocol", "nlap_local.backends.constraint", "nlap_local.backends.factory",
+    "nlap_local.perception.space", "nlap_local.tasks.pools", "nlap_local.policy.schema",
+    "nlap_local.eval.store", "nlap_local.eval.stats", "nlap_local.eval.paper",
 ]
 
 
@@ -83,26 +85,26 @@ def test_guard_catches_a_violation(tmp_path: Path) -> None:
     assert imported_layers(bad) == [(2, "sim")]
 
 
-def test_light_modules_import_no_heavy_library() -> None:
-    present = [m for m in LIGHT if (PACKAGE.parent / (m.replace(".", "/") + ".py")).exists()
-               or (PACKAGE.parent / m.replace(".", "/") / "__init__.py").exists()]
-    assert len(present) >= 12
-    script = (
-        "import importlib, json, sys\n"
-        f"for name in {present!r}: importlib.import_module(name)\n"
-        f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r})))\n"
-    )
-    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=120)
-    assert json.loads(result.stdout) == []
-
-
-def test_every_cli_module_is_light() -> None:
-    """`nlap --help` must not pay for PyBullet or a model runtime: heavy imports belong inside commands."""
-    names = [f"nlap_local.cli.{p.stem}" for p in (PACKAGE / "cli").glob("*.py") if p.stem != "__init__"]
+def heavy_modules_after_importing(names: list[str]) -> list[str]:
+    """Import `names` in a fresh interpreter and list the heavy libraries that came with them."""
     script = (
         "import importlib, json, sys\n"
         f"for name in {names!r}: importlib.import_module(name)\n"
         f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r})))\n"
     )
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=120)
-    assert json.loads(result.stdout) == []
+    loaded: list[str] = json.loads(result.stdout)
+    return loaded
+
+
+def test_light_modules_import_no_heavy_library() -> None:
+    present = [m for m in LIGHT if (PACKAGE.parent / (m.replace(".", "/") + ".py")).exists()
+               or (PACKAGE.parent / m.replace(".", "/") / "__init__.py").exists()]
+    assert len(present) >= 12
+    assert heavy_modules_after_importing(present) == []
+
+
+def test_every_cli_module_is_light() -> None:
+    """`nlap --help` must not pay for PyBullet or a model runtime: heavy imports belong inside commands."""
+    names = [f"nlap_local.cli.{p.stem}" for p in (PACKAGE / "cli").glob("*.py") if p.stem != "__init__"]
+    assert heavy_modules_after_importing(names) == []
