@@ -139,8 +139,11 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
     command = [sys.executable, "-m", "nlap_local", "eval", "--tasks", "rotate,visual_manipulation", "--episodes",
                "40", "--model", "perfect-text", "--out", str(run_dir), "--quiet", "--no-report"]
+    # A shell's background job starts with SIGINT ignored, and Python then installs no Ctrl-C handler;
+    # restore the default so the sweep sees the signal as a user at a terminal would send it.
     process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, env={**os.environ, "NLAP_DEBUG": ""},
-                               start_new_session=True)
+                               start_new_session=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     records = run_dir / "records.jsonl"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and (not records.exists() or records.read_bytes().count(b"\n") < 3):
