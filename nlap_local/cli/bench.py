@@ -6,7 +6,8 @@ import click
 
 from nlap_local.cli.lazy import LazyGroup
 
-BENCHMARKS: dict[str, str] = {"sim": "nlap_local.cli.sim:bench_sim", "backends": "nlap_local.cli.bench_backends:backends"}
+BENCHMARKS: dict[str, str] = {"sim": "nlap_local.cli.sim:bench_sim", "backends": "nlap_local.cli.bench_backends:backends",
+                              "fuzz": "nlap_local.cli.fuzz:bench_fuzz"}
 
 
 @click.group(cls=LazyGroup, lazy_commands=BENCHMARKS)

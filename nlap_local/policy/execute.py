@@ -7,6 +7,9 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
+from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
 from nlap_local.policy import coords
 from nlap_local.policy.parse import ParsedPlan, PlannedAction
 from nlap_local.tasks.spec import SWEEP, Action, PlanarPose, StepResult
@@ -66,10 +69,23 @@ class Outcome:
 
 def to_action(planned: PlannedAction) -> tuple[Action, bool]:
     """The planned action on the table (clipped into the action box) and whether clipping was needed."""
-    start, end = coords.to_table(planned.start.x, planned.start.y), coords.to_table(planned.end.x, planned.end.y)
+    start, end = _table_point(planned.start.x, planned.start.y), _table_point(planned.end.x, planned.end.y)
     clipped = start.clipped or end.clipped or not (planned.start.in_range and planned.end.in_range)
     yaw = coords.yaw_from_rotation(planned.rotation)
     return Action(PlanarPose(start.x, start.y, 0.0), PlanarPose(end.x, end.y, yaw)), clipped
+
+
+def _table_point(x: float, y: float) -> coords.TablePoint:
+    """`coords.to_table`, except that a point too far out to map (the camera maths overflows to NaN, e.g.
+    x = 1e300) is first clamped into the space: the simulator never sees a non-finite position."""
+    with np.errstate(all="ignore"):  # the overflow is expected here and handled below
+        point = coords.to_table(x, y)
+    if math.isfinite(point.x) and math.isfinite(point.y):
+        return point
+    cx = min(max(x, 0.0), float(SPACE_WIDTH)) if not math.isnan(x) else SPACE_WIDTH / 2
+    cy = min(max(y, 0.0), float(SPACE_HEIGHT)) if not math.isnan(y) else SPACE_HEIGHT / 2
+    inside = coords.to_table(cx, cy)
+    return coords.TablePoint(inside.x, inside.y, clipped=True)
 
 
 def execute(episode: Episode, plan: ParsedPlan, id_to_body: Mapping[int, int],

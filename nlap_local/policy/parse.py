@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from typing import Any
 
 from nlap_local.backends.constraint import ReasoningPrefix
 from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
 from nlap_local.policy.schema import REASONING_FIELD, plan_schema
+
+MAX_DEPTH = 16  # a plan nests 4 deep ({"actions": [{"from": {...}}]}); deeper JSON is no plan
 
 
 @dataclass(frozen=True)
@@ -67,9 +70,15 @@ def parse_plan(text: str, prefix: ReasoningPrefix | None) -> ParsedPlan:
         reasoning = tuple(line.strip() for line in text[:cut].splitlines() if line.strip())
         body = text[cut + len(prefix.delimiter):]
     try:
-        value = json.loads(body)
+        value = loads_finite(body)
     except json.JSONDecodeError as exc:
         return ParsedPlan(reasoning, (), f"not valid JSON: {exc.msg} at char {exc.pos}")
+    except ValueError as exc:  # NaN / Infinity, a number no float holds, an int over Python's digit limit
+        return ParsedPlan(reasoning, (), f"not valid JSON: {str(exc)[:120]}")
+    except RecursionError:
+        return ParsedPlan(reasoning, (), "not valid JSON: nested too deeply to decode")
+    if _depth_exceeds(value, MAX_DEPTH):
+        return ParsedPlan(reasoning, (), f"not a plan: the JSON nests deeper than {MAX_DEPTH} levels")
     if prefix is None and isinstance(value, dict):
         steps = value.pop(REASONING_FIELD, [])
         reasoning = tuple(str(s) for s in steps) if isinstance(steps, list) else (str(steps),)
@@ -77,6 +86,44 @@ def parse_plan(text: str, prefix: ReasoningPrefix | None) -> ParsedPlan:
     if problem:
         return ParsedPlan(reasoning, (), problem)
     return ParsedPlan(reasoning, tuple(action_from_dict(a) for a in value["actions"]))
+
+
+def loads_finite(text: str) -> Any:
+    """`json.loads`, strict about numbers: NaN and Infinity are not JSON (Python accepts them), and a number
+    must be a finite float (1e400 would decode to inf, a 400-digit integer overflows `float`)."""
+    return json.loads(text, parse_constant=_reject_constant, parse_float=_finite_float, parse_int=_finite_int)
+
+
+def _reject_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _finite_float(literal: str) -> float:
+    value = float(literal)
+    if not math.isfinite(value):
+        raise ValueError(f"number {literal[:40]} is out of range")
+    return value
+
+
+def _finite_int(literal: str) -> int:
+    value = int(literal)  # ValueError past Python's integer digit limit
+    try:
+        float(value)
+    except OverflowError:
+        raise ValueError(f"number {literal[:40]}... is out of range") from None
+    return value
+
+
+def _depth_exceeds(value: Any, limit: int) -> bool:
+    """Whether containers nest deeper than `limit` (iterative: no recursion on hostile input)."""
+    stack = [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, (dict, list)):
+            if depth > limit:
+                return True
+            stack.extend((v, depth + 1) for v in (item.values() if isinstance(item, dict) else item))
+    return False
 
 
 def _schema_problem(value: Any) -> str | None:
