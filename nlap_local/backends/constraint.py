@@ -111,10 +111,12 @@ class OutputConstraint:
                                             "between reasoning and JSON.")
             reasoning, body = text[:cut], text[cut + len(self.reasoning.delimiter):]
         try:
-            value = json.loads(body)
+            value = json.loads(body, parse_constant=_reject_constant)
         except json.JSONDecodeError as exc:
             raise OutputValidationError("invalid_json", f"The output is not valid JSON: {exc.msg} at char {exc.pos}.") \
                 from exc
+        except (ValueError, RecursionError) as exc:  # NaN/Infinity, a 5000-digit integer, absurd nesting
+            raise OutputValidationError("invalid_json", f"The output is not usable JSON: {str(exc)[:160]}.") from exc
         self.validate_value(value)
         return ParsedOutput(reasoning, value)
 
@@ -134,6 +136,11 @@ class OutputConstraint:
             return self.parse(text), None
         except OutputValidationError as exc:
             return None, exc
+
+
+def _reject_constant(name: str) -> Any:
+    """NaN and Infinity are not JSON; Python's decoder accepts them unless told otherwise."""
+    raise ValueError(f"{name} is not a JSON number")
 
 
 def with_reasoning_field(schema: Mapping[str, Any], *, max_steps: int = 8, max_step_chars: int = 160,

@@ -91,3 +91,14 @@ def test_constraint_is_hashable_and_keeps_key_order() -> None:
     b = OutputConstraint.from_schema({"type": "object", "properties": {"z": {}, "a": {}}})
     assert a == b and hash(a) == hash(b)
     assert list(a.schema["properties"]) == ["z", "a"]
+
+
+@pytest.mark.parametrize("text", [
+    '{"actions": [' * 5000 + "]}" * 5000,                  # nesting deep enough to exhaust the recursion limit
+    '{"actions": [], "n": ' + "9" * 5000 + "}",            # past Python's integer digit limit
+    '{"actions": [{"rotation": NaN}]}',                     # not JSON, though Python's decoder allows it
+    '{"actions": [{"rotation": -Infinity}]}',
+])
+def test_unusable_json_is_classified_not_raised(constraint: OutputConstraint, text: str) -> None:
+    parsed, error = constraint.check(text)
+    assert parsed is None and error is not None and error.kind == "invalid_json"

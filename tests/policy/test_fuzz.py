@@ -85,6 +85,7 @@ def test_invalid_plan_needs_no_episode() -> None:
 
 def assert_classified(result: fuzz.CaseResult) -> None:
     assert result.outcome in CLASSIFIED, result.error
+    assert result.check_crash is None, result.check_crash  # the backends' own constraint check classifies too
 
 
 @FUZZ
@@ -124,7 +125,7 @@ def test_arbitrary_bytes_decoded_as_a_backend_would_end_classified(episodes: lis
 
 def test_the_runner_counts_every_case_and_reaches_success(episodes: list[fuzz.FuzzEpisode]) -> None:
     report = fuzz.run(2 * len(fuzz.KINDS), seed=3, episodes=episodes)
-    assert report.cases == 2 * len(fuzz.KINDS) and not report.crashes
+    assert report.cases == 2 * len(fuzz.KINDS) and not report.crashes and not report.check_crashes
     assert sum(report.outcomes.values()) == report.cases and set(report.outcomes) <= CLASSIFIED
     assert report.by_kind == {k: 2 for k in fuzz.KINDS}
     assert NO_VALID_PLAN in report.outcomes and report.executed > 0
