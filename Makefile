@@ -9,7 +9,7 @@ MODEL  ?= smollm2-135m-instruct-q4_1
 export CMAKE_ARGS ?= $(shell sh scripts/llama-cmake-args)
 PIP    := $(BIN)/python -m pip --disable-pip-version-check
 # The benchmarks `make bench` runs, in order (each is `nlap bench NAME`).
-BENCHES ?= sim backends
+BENCHES ?= sim backends fuzz
 
 .PHONY: help test reproduce-small reproduce lint bench golden clean-venv
 
