@@ -11,7 +11,7 @@ from typing import Any
 
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.errors import BackendError
-from nlap_local.core.paths import nlap_home
+from nlap_local.core.paths import cache_writes, nlap_home
 from nlap_local.core.progress import note
 
 HF_ARCHITECTURES = ("llama", "qwen2")  # what transformers' GGUF loader handles among the catalog's models
@@ -32,8 +32,9 @@ def ensure_converted(entry: ModelEntry, gguf_path: Path, transformers: Any) -> P
         raise BackendError(f"transformers cannot load the {entry.architecture} GGUF of '{entry.id}'; it reads "
                            f"{', '.join(HF_ARCHITECTURES)} only.", hint="Use the llama_cpp backend for this model.")
     note(f"{entry.id}: converting {gguf_path.name} to safetensors (float32) in {target} -- once")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{entry.id}-", dir=target.parent))
+    with cache_writes("a transformers conversion"):
+        target.parent.mkdir(parents=True, exist_ok=True)
+        work = Path(tempfile.mkdtemp(prefix=f".{entry.id}-", dir=target.parent))
     try:
         folder, name = str(gguf_path.parent), gguf_path.name
         tokenizer = transformers.AutoTokenizer.from_pretrained(folder, gguf_file=name)

@@ -12,7 +12,7 @@ from nlap_local import __version__
 from nlap_local.backends.errors import ReplayMissError
 from nlap_local.backends.protocol import Backend, Completion, GenerationRequest
 from nlap_local.core.hashing import sha256_text
-from nlap_local.core.paths import nlap_home
+from nlap_local.core.paths import cache_writes, nlap_home
 
 MODES = ("record", "replay", "auto")
 
@@ -66,13 +66,14 @@ class ReplayBackend:
         return completion
 
     def _store(self, path: Path, request: GenerationRequest, completion: Completion) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
         record = {"backend": self.name, "model": self.model_id, "model_sha256": self.model_sha256,
                   "nlap_local": __version__, "request": request.to_dict(), "completion": completion.to_dict()}
-        handle, temp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(handle, "w", encoding="utf-8") as out:
-            json.dump(record, out, indent=1, ensure_ascii=False)
-        os.replace(temp, path)  # readers never see half a record
+        with cache_writes("a replay record"):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            handle, temp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+            with os.fdopen(handle, "w", encoding="utf-8") as out:
+                json.dump(record, out, indent=1, ensure_ascii=False)
+            os.replace(temp, path)  # readers never see half a record
 
     def close(self) -> None:
         """Close the inner backend."""

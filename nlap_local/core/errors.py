@@ -19,11 +19,24 @@ class NlapError(Exception):
     def __str__(self) -> str:
         return self.message if not self.hint else f"{self.message} {self.hint}"
 
+    def __reduce__(self) -> tuple[object, ...]:
+        # Errors cross from baseline worker processes; keep message, hint and any extra attributes,
+        # whatever arguments a subclass's __init__ takes.
+        return _rebuild, (type(self), dict(self.__dict__))
+
+
+def _rebuild(cls: type[NlapError], state: dict[str, object]) -> NlapError:
+    error = cls.__new__(cls)
+    Exception.__init__(error, state.get("message"))
+    error.__dict__.update(state)
+    return error
+
 
 class UnknownNameError(NlapError):
-    """A name (task, model, condition, ...) that is not in its table."""
+    """A name (task, model, condition, ...) that is not in its table; `name` is the one asked for."""
 
     exit_code = 2
+    name: str | None = None
 
 
 class ConfigError(NlapError):
@@ -46,6 +59,10 @@ class MissingExtraError(NlapError):
 
 class ModelFileError(NlapError):
     """A model file that is missing, truncated, corrupt or has the wrong checksum."""
+
+
+class CacheError(NlapError):
+    """A cache folder (NLAP_HOME) or run folder that cannot be written."""
 
 
 class FetchError(NlapError):

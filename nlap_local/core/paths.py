@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 from pathlib import Path
+
+from nlap_local.core.errors import CacheError
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 REPO_DIR = PACKAGE_DIR.parent
@@ -27,3 +31,17 @@ def data_dir(name: str) -> Path:
     """
     env = os.environ.get(f"NLAP_{name.upper()}_DIR")
     return Path(env).expanduser() if env else REPO_DIR / name
+
+
+@contextlib.contextmanager
+def cache_writes(what: str) -> Iterator[None]:
+    """Turns a failed write under the cache root into a CacheError that says how to move the cache."""
+    try:
+        yield
+    except OSError as exc:
+        home = nlap_home()
+        where = "NLAP_HOME" if os.environ.get("NLAP_HOME") else "the default cache; NLAP_HOME moves it"
+        target = f" ({exc.filename})" if exc.filename else ""
+        raise CacheError(f"Cannot write {what} into the cache folder {home} ({where}): "
+                         f"{exc.strerror or exc}{target}.",
+                         hint="Set NLAP_HOME to a folder you can write to, or fix this one's permissions.") from exc

@@ -33,7 +33,9 @@ def unknown_name(kind: str, name: str, choices: Iterable[str]) -> UnknownNameErr
     near = closest(name, pool)
     hint = f"Did you mean {' or '.join(repr(c) for c in near)}?" if near else ""
     listing = ", ".join(pool) if len(pool) <= 20 else f"{len(pool)} names"
-    return UnknownNameError(f"Unknown {kind} '{name}'. Known: {listing}.", hint=hint or None)
+    error = UnknownNameError(f"Unknown {kind} '{name}'. Known: {listing}.", hint=hint or None)
+    error.name = name
+    return error
 
 
 def load_attr(target: str) -> Any:

@@ -11,7 +11,7 @@ from typing import Any
 
 import pybullet as pb
 
-from nlap_local.core.paths import nlap_home
+from nlap_local.core.paths import cache_writes, nlap_home
 from nlap_local.sim.geometry import Geometry
 
 MESH_VERSION = "v1"
@@ -50,11 +50,12 @@ def collision_file(geometry: Geometry) -> str:
     digest, text = _obj_file(geometry)
     path = mesh_dir() / f"{digest}.obj"
     if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".obj.tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
+        with cache_writes("a collision mesh"):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".obj.tmp")
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            os.replace(tmp, path)
     return str(path)
 
 

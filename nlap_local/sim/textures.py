@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nlap_local.core.paths import nlap_home
+from nlap_local.core.paths import cache_writes, nlap_home
 from nlap_local.sim.vocab import color_rgb, texture_info
 
 SIZE = 128
@@ -214,13 +214,14 @@ def texture_path(name: str) -> Path:
     slug = name.replace(" ", "_")
     path = texture_dir() / f"{slug}.png"
     if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".png.tmp")
-        os.close(fd)
-        try:
-            PILImage.fromarray(texture_image(name)).save(tmp, format="PNG")
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        with cache_writes("a texture image"):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".png.tmp")
+            os.close(fd)
+            try:
+                PILImage.fromarray(texture_image(name)).save(tmp, format="PNG")
+                os.replace(tmp, path)
+            finally:
+                if os.path.exists(tmp):
+                    os.unlink(tmp)
     return path
