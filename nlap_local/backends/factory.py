@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from nlap_local.backends.catalog import DEFAULT_MODEL, get_entry
+from nlap_local.backends.catalog import DEFAULT_MODEL, ModelEntry, get_entry
 from nlap_local.backends.errors import BackendError
+from nlap_local.backends.modelcheck import check_model_file, explain_llama_failure
 from nlap_local.backends.options import LocalOptions
 from nlap_local.backends.protocol import Backend
 from nlap_local.core.registry import LazyRegistry
@@ -27,9 +28,7 @@ def load_backend(model_id: str | None = None, backend: str | None = None, *,
     NLAP_OPENAI_MODEL is set) and the catalog's sha256 is recorded as the weights' identity.
     """
     entry = get_entry(model_id or DEFAULT_MODEL)
-    name = BACKENDS.canonical(backend or entry.backends[0])
-    if name == "scripted":
-        raise BackendError("The scripted backend is built directly: ScriptedBackend(replies).")
+    name = _backend_name(entry, backend)
     if name == "openai_http":
         import os
 
@@ -37,9 +36,28 @@ def load_backend(model_id: str | None = None, backend: str | None = None, *,
 
         config = http or HttpConfig.from_env(os.environ.get("NLAP_OPENAI_MODEL") or entry.id)
         return OpenAIHttpBackend(config, entry.id, entry.sha256)
-    if name not in entry.backends:
+    path = check_model_file(entry, name)  # a wrong file is refused here, before any loader opens it
+    cls = BACKENDS.load(name)
+    try:
+        backend_object: Backend = cls.from_entry(entry, options)
+    except BackendError as exc:
+        if name == "llama_cpp" and path is not None and isinstance(exc.__cause__, ValueError | RuntimeError):
+            raise explain_llama_failure(entry, path) from exc
+        raise
+    return backend_object
+
+
+def check_model(model_id: str, backend: str | None = None) -> None:
+    """Refuse a missing, truncated, corrupt or mislabelled model file before a sweep starts."""
+    entry = get_entry(model_id)
+    check_model_file(entry, _backend_name(entry, backend))
+
+
+def _backend_name(entry: ModelEntry, backend: str | None) -> str:
+    name = BACKENDS.canonical(backend or entry.backends[0])
+    if name == "scripted":
+        raise BackendError("The scripted backend is built directly: ScriptedBackend(replies).")
+    if name != "openai_http" and name not in entry.backends:  # any catalog model may sit behind a server
         raise BackendError(f"Model '{entry.id}' does not run on the {name} backend; it lists "
                            f"{', '.join(entry.backends)}.")
-    cls = BACKENDS.load(name)
-    backend_object: Backend = cls.from_entry(entry, options)
-    return backend_object
+    return name
