@@ -23,7 +23,17 @@ def load_toml(path: Path) -> tuple[dict[str, Any], str]:
     try:
         return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: invalid TOML: {exc}.") from exc
+        at = re.search(r"\(at line (\d+), column \d+\)", str(exc))
+        where = f"{path}:{at.group(1)}" if at else str(path)
+        raise ConfigError(f"{where}: invalid TOML: {exc}.") from exc
+
+
+def line_of_value(text: str, value: str) -> int | None:
+    """1-based line where the string `value` first appears quoted, if it does."""
+    for number, line in enumerate(text.splitlines(), start=1):
+        if f'"{value}"' in line or f"'{value}'" in line:
+            return number
+    return None
 
 
 def line_of(text: str, key: str) -> int | None:

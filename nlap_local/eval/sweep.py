@@ -7,9 +7,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from nlap_local.core.errors import ConfigError, NlapError
+from nlap_local.core.errors import ConfigError, NlapError, UnknownNameError
 from nlap_local.core.registry import unknown_name
-from nlap_local.core.tomlfile import TableReader, load_toml
+from nlap_local.core.tomlfile import TableReader, line_of_value, load_toml
 from nlap_local.eval.paper import PAPER_TASKS
 
 # Baselines are chosen like models. oracle: the task's privileged oracle on the simulator (no text);
@@ -168,18 +168,25 @@ def load_sweep(path: Path) -> SweepConfig:
             raise reader.fail(key, "must be a string or a list of strings")
         return tuple(values)
 
+    def count(key: str, default: int, least: int) -> int:
+        value: int = reader.get(key, int, default)
+        if value < least:
+            raise reader.fail(key, f"must be at least {least}, not {value}")
+        return value
+
     try:
         config = SweepConfig(
             tasks=names("tasks", ("paper",)), levels=names("levels", base.levels),
-            episodes=reader.get("episodes", int, base.episodes), first_seed=reader.get("first_seed", int, 0),
+            episodes=count("episodes", base.episodes, 1), first_seed=count("first_seed", 0, 0),
             models=names("models", base.models), conditions=names("conditions", base.conditions),
             describers=names("describers", base.describers), backend=reader.get("backend", str, None),
-            max_tokens=reader.get("max_tokens", int, base.max_tokens), workers=reader.get("workers", int, base.workers),
+            max_tokens=count("max_tokens", base.max_tokens, 16), workers=count("workers", base.workers, 1),
             transcripts=reader.get("transcripts", bool, True), gifs=reader.get("gifs", bool, False),
             name=reader.get("name", str, path.stem), source=str(path))
         return validate(config)
-    except NlapError as exc:  # unknown names, bad counts: say which file they came from
+    except NlapError as exc:  # unknown names, bad counts: say which file (and line) they came from
         if str(path) in exc.message:
             raise
-        exc.message = f"{path}: {exc.message}"
+        line = line_of_value(text, exc.name) if isinstance(exc, UnknownNameError) and exc.name else None
+        exc.message = f"{path}:{line}: {exc.message}" if line else f"{path}: {exc.message}"
         raise
