@@ -26,15 +26,24 @@ class BackendError(NlapError):
 class HttpBackendError(BackendError):
     """An OpenAI-compatible server that failed; `kind` says how, so callers can classify it.
 
-    kinds: "connection" (refused / reset, after retries), "timeout", "server_error" (5xx after retries),
-    "client_error" (4xx, not retried), "bad_response" (not JSON, or not a chat completion).
+    kinds: "connection" (refused / reset, after retries), "timeout" (no complete answer within the
+    deadline), "server_error" (5xx after retries), "rate_limited" (429 after retries), "client_error" (other
+    4xx, not retried), "bad_response" (not JSON, not a chat completion, or too large).
     """
 
-    def __init__(self, kind: str, message: str, status: int | None = None, attempts: int = 1) -> None:
-        super().__init__(message)
+    retry_after: float | None = None  # seconds a 429 / 503 asked the client to wait
+
+    def __init__(self, kind: str, message: str, status: int | None = None, attempts: int = 1,
+                 hint: str | None = None) -> None:
+        super().__init__(message, hint)
         self.kind = kind
         self.status = status
         self.attempts = attempts
+
+    @property
+    def fatal(self) -> bool:
+        """A wrong key, URL or model name: every request would fail alike, so a sweep stops instead."""
+        return self.kind == "client_error" and self.status in (401, 403, 404)
 
 
 class ReplayMissError(BackendError):

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import http.client
 import json
+import math
 import os
-import socket
 import time
 import urllib.error
 import urllib.request
@@ -13,10 +13,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from nlap_local.backends.errors import BackendError, HttpBackendError
+from nlap_local.backends.http_deadline import MAX_BODY, Deadline, read_capped, retry_after
 from nlap_local.backends.http_dialects import LLAMA_FAMILY, check_dialect, constraint_fields
 from nlap_local.backends.protocol import Completion, GenerationRequest
 
 ENV_PREFIX = "NLAP_OPENAI_"
+RETRIED = ("connection", "server_error", "rate_limited")  # a timeout is not: the next try would likely time out too
 
 
 @dataclass(frozen=True)
@@ -27,8 +29,8 @@ class HttpConfig:
     model: str
     api_key: str | None = field(default=None, repr=False)
     dialect: str = "json_schema"
-    timeout_s: float = 120.0
-    max_retries: int = 3  # extra attempts after the first, on connection errors and 5xx
+    timeout_s: float = 120.0  # the whole of one attempt: connect, wait for the answer and read it
+    max_retries: int = 3  # extra attempts after the first, on connection errors, 5xx and 429
     backoff_s: float = 0.5  # doubled after each failed attempt
 
     def __post_init__(self) -> None:
@@ -95,11 +97,12 @@ class OpenAIHttpBackend:
             try:
                 return self._post(path, payload, attempt)
             except HttpBackendError as exc:
-                if exc.kind not in ("connection", "server_error"):
+                if exc.kind not in RETRIED:
                     raise
                 last = exc
                 if attempt < attempts:
-                    time.sleep(self.config.backoff_s * 2 ** (attempt - 1))
+                    time.sleep(exc.retry_after if exc.retry_after is not None
+                               else self.config.backoff_s * 2 ** (attempt - 1))
         assert last is not None
         raise HttpBackendError(last.kind, f"{last.message} (gave up after {attempts} attempts)",
                                status=last.status, attempts=attempts)
@@ -110,54 +113,99 @@ class OpenAIHttpBackend:
         if self.config.api_key:
             headers["Authorization"] = f"Bearer {self.config.api_key}"
         http_request = urllib.request.Request(url, data=payload, headers=headers, method="POST")
-        try:
-            with urllib.request.urlopen(http_request, timeout=self.config.timeout_s) as response:
-                raw = response.read()
-        except urllib.error.HTTPError as exc:
-            detail = exc.read()[:300].decode("utf-8", errors="replace")
-            kind = "server_error" if exc.code >= 500 else "client_error"
-            raise HttpBackendError(kind, f"The server at {url} answered HTTP {exc.code}: {detail}",
-                                   status=exc.code, attempts=attempt) from exc
-        except TimeoutError as exc:
-            raise HttpBackendError("timeout", f"The server at {url} did not answer within "
-                                   f"{self.config.timeout_s:g} s.", attempts=attempt) from exc
-        except urllib.error.URLError as exc:
-            if isinstance(exc.reason, TimeoutError | socket.timeout):
-                raise HttpBackendError("timeout", f"The server at {url} did not answer within "
-                                       f"{self.config.timeout_s:g} s.", attempts=attempt) from exc
-            raise HttpBackendError("connection", f"Could not reach {url}: {exc.reason}.", attempts=attempt) from exc
-        except (ConnectionError, http.client.HTTPException) as exc:
-            raise HttpBackendError("connection", f"The connection to {url} failed: {exc!r}.", attempts=attempt) from exc
+        deadline = Deadline(self.config.timeout_s)
+        late = HttpBackendError("timeout", f"The server at {url} did not send a complete answer within "
+                                f"{self.config.timeout_s:g} s.", attempts=attempt)
+        with deadline:  # everything below, error bodies included, is read before the deadline
+            try:
+                with deadline.opener().open(http_request, timeout=self.config.timeout_s) as response:
+                    raw = read_capped(response, MAX_BODY)
+            except urllib.error.HTTPError as exc:
+                error = self._status_error(url, exc, attempt)
+                raise (late if deadline.expired else error) from exc
+            except TimeoutError as exc:
+                raise late from exc
+            except urllib.error.URLError as exc:
+                if deadline.expired or isinstance(exc.reason, TimeoutError):
+                    raise late from exc
+                raise HttpBackendError("connection", f"Could not reach {url}: {self._redact(str(exc.reason))}.",
+                                       attempts=attempt) from exc
+            except (OSError, http.client.HTTPException) as exc:
+                if deadline.expired:
+                    raise late from exc
+                raise HttpBackendError("connection", f"The connection to {url} failed: "
+                                       f"{self._redact(repr(exc))}.", attempts=attempt) from exc
+        if deadline.expired:
+            raise late
+        if raw is None:
+            raise HttpBackendError("bad_response", f"The server at {url} sent more than {MAX_BODY >> 20} MiB; "
+                                   "no chat completion is that long.", attempts=attempt)
         try:
             data = json.loads(raw)
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise HttpBackendError("bad_response", f"The server at {url} answered with something that is not "
-                                   f"JSON: {raw[:120]!r}.", attempts=attempt) from exc
+                                   f"JSON: {self._redact(repr(raw[:120]))}.", attempts=attempt) from exc
         if not isinstance(data, dict):
             raise HttpBackendError("bad_response", f"The server at {url} answered JSON that is not an object.")
         return data
+
+    def _status_error(self, url: str, exc: urllib.error.HTTPError, attempt: int) -> HttpBackendError:
+        try:
+            detail = self._redact(exc.read(300).decode("utf-8", errors="replace"))
+        except (OSError, http.client.HTTPException):
+            detail = ""
+        kind = "server_error" if exc.code >= 500 else "rate_limited" if exc.code == 429 else "client_error"
+        hint = None
+        if exc.code in (401, 403):
+            hint = "Check the API key (NLAP_OPENAI_API_KEY or OPENAI_API_KEY)."
+        elif exc.code == 404:
+            hint = "Check the server URL (NLAP_OPENAI_BASE_URL, ending in /v1) and the model name (NLAP_OPENAI_MODEL)."
+        error = HttpBackendError(kind, f"The server at {url} answered HTTP {exc.code}: {detail}", status=exc.code,
+                                 attempts=attempt, hint=hint)
+        error.retry_after = retry_after(exc.headers.get("Retry-After") if exc.headers else None)
+        return error
+
+    def _redact(self, text: str) -> str:
+        """A server may echo the request's headers in an error body: the key never reaches a message."""
+        key = self.config.api_key
+        return text.replace(key, "<api key>") if key else text
 
     def _completion(self, reply: dict[str, Any], request: GenerationRequest, wall: float) -> Completion:
         try:
             choice = reply["choices"][0]
             text = choice["message"]["content"] or ""
             finish = choice.get("finish_reason") or "stop"
-        except (KeyError, IndexError, TypeError) as exc:
+            if not isinstance(text, str):
+                raise TypeError("content is not a string")
+        except (KeyError, IndexError, TypeError, AttributeError) as exc:
             raise HttpBackendError("bad_response", f"The server's reply is not a chat completion: "
-                                   f"{json.dumps(reply)[:200]}") from exc
-        usage = reply.get("usage") or {}
-        timings = reply.get("timings") or {}  # llama.cpp's C++ server reports these; others do not
-        prompt_tokens = int(usage.get("prompt_tokens", 0))
-        reused = int(timings.get("cache_n", 0))
-        prefill = float(timings.get("prompt_ms", 0.0)) / 1000
-        decode = float(timings.get("predicted_ms", 0.0)) / 1000 if timings else wall
+                                   f"{self._redact(json.dumps(reply)[:200])}") from exc
+        usage = _table(reply, "usage")
+        timings = _table(reply, "timings")  # llama.cpp's C++ server reports these; others do not
+        prompt_tokens = _number(usage, "prompt_tokens", int)
+        reused = _number(timings, "cache_n", int)
+        prefill = _number(timings, "prompt_ms", float) / 1000
+        decode = _number(timings, "predicted_ms", float) / 1000 if timings else wall
         parsed, error = request.constraint.check(text) if request.constraint else (None, None)
         return Completion(
             text=text, finish_reason="length" if finish == "length" else "stop", prompt_tokens=prompt_tokens,
-            completion_tokens=int(usage.get("completion_tokens", 0)), prefill_seconds=prefill,
+            completion_tokens=_number(usage, "completion_tokens", int), prefill_seconds=prefill,
             decode_seconds=decode, prompt_tokens_evaluated=prompt_tokens - reused, prompt_tokens_reused=reused,
             backend=self.name, model=self.model_id, parsed=parsed,
             validation_error=str(error) if error else None, validation_kind=error.kind if error else None)
 
     def close(self) -> None:
         """Nothing to free: each request opens its own connection."""
+
+
+def _table(reply: dict[str, Any], key: str) -> dict[str, Any]:
+    value = reply.get(key)
+    return value if isinstance(value, dict) else {}
+
+
+def _number(table: dict[str, Any], key: str, kind: type[int] | type[float]) -> Any:
+    """A count or duration from a reply's usage/timings; one that is missing or not a number reads as 0."""
+    value = table.get(key, 0)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        return kind(0)
+    return kind(value)

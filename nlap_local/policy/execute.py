@@ -25,8 +25,9 @@ NOTHING_PICKED = "nothing_picked"
 WRONG_OBJECT = "wrong_object_moved"
 BUDGET_EXHAUSTED = "step_budget_exhausted"
 TASK_CHECK_FAILED = "task_check_failed"
+BACKEND_ERROR = "backend_error"  # the model's server failed this episode (after retries); not the model's fault
 REASONS = (NO_VALID_PLAN, UNKNOWN_TARGET, OUT_OF_BOUNDS, NOTHING_PICKED, WRONG_OBJECT, BUDGET_EXHAUSTED,
-           TASK_CHECK_FAILED)
+           TASK_CHECK_FAILED, BACKEND_ERROR)
 MOVED = 0.005  # an object displaced by more than 5 mm ...
 TURNED = 0.05  # ... or turned by more than about 3 degrees was moved by the action
 
@@ -92,7 +93,8 @@ def execute(episode: Episode, plan: ParsedPlan, id_to_body: Mapping[int, int],
             on_step: Callable[[StepRecord], None] | None = None) -> Outcome:
     """Step the plan's actions in order until success, failure or the step budget; then judge."""
     if not plan.valid:
-        return Outcome(False, NO_VALID_PLAN, plan.error or "the plan has no actions")
+        return Outcome(False, BACKEND_ERROR if plan.backend_failed else NO_VALID_PLAN,
+                       plan.error or "the plan has no actions")
     records: list[StepRecord] = []
     for index, planned in enumerate(plan.actions):
         if episode.result.done:

@@ -49,6 +49,7 @@ class ParsedPlan:
     reasoning: tuple[str, ...]
     actions: tuple[PlannedAction, ...]
     error: str | None = None  # set when the text holds no valid plan
+    backend_failed: bool = False  # no text at all: the backend failed (a server down, a timeout)
 
     @property
     def valid(self) -> bool:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -12,6 +13,7 @@ from nlap_local.backends.constraint import (
     ReasoningPrefix,
     with_reasoning_field,
 )
+from nlap_local.backends.errors import HttpBackendError
 from nlap_local.backends.protocol import Completion, GenerationRequest, Message, Sampling
 from nlap_local.core.errors import ConfigError
 from nlap_local.core.hashing import sha256_text
@@ -109,7 +111,18 @@ class Planner:
         """Render, generate under the constraint, and parse (a parse failure is a result, not an error)."""
         prompt = self.render(description, task, step_budget)
         request = GenerationRequest(prompt.messages(), prompt.constraint, self.config.sampling)
-        completion = self.backend.generate(request)
+        clock = time.perf_counter()
+        try:
+            completion = self.backend.generate(request)
+        except HttpBackendError as exc:
+            if exc.fatal:
+                raise
+            # this episode fails, classified; the sweep goes on (the backend already retried what it could)
+            error = f"backend {exc.kind}: {exc}"
+            completion = Completion("", "error", 0, 0, 0.0, time.perf_counter() - clock, backend=self.backend.name,
+                                    model=self.backend.model_id, validation_error=error,
+                                    validation_kind=f"backend_{exc.kind}")
+            return PlanResult(prompt, completion, ParsedPlan((), (), error, backend_failed=True))
         return PlanResult(prompt, completion, parse_plan(completion.text, prompt.constraint.reasoning))
 
     def _example(self, task: str) -> tuple[str | None, Example | None]:

@@ -105,4 +105,4 @@ def test_a_disagreeing_action_type_is_recorded_not_fatal(scene: Any) -> None:
 
 
 def test_every_reason_is_in_the_taxonomy() -> None:
-    assert len(set(ex.REASONS)) == 7
+    assert len(set(ex.REASONS)) == 8
