@@ -93,6 +93,10 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
                                "skipped": result.skipped, "seconds": round(result.seconds, 1)}
     click.echo(f"eval: {result.ran} episodes run, {result.skipped} already done, {result.total} in the sweep; "
                f"{result.seconds / 60:.1f} min. Records: {run_dir / 'records.jsonl'}", err=True)
+    if result.backend_failures:
+        summary["backend_failures"] = result.backend_failures
+        click.echo(f"eval: {result.backend_failures} of those episodes failed in the model's backend (reason "
+                   "backend_error; the records' plan_error says how); they count as failures.", err=True)
     if make_report:
         report = _report(run_dir, True, True)
         summary["files"] = report["files"]

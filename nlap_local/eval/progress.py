@@ -104,9 +104,10 @@ class SweepBar:
             print(f"eval: {self.tally.line()}", file=sys.stderr, flush=True)
 
     def note(self, message: str) -> None:
+        """A line above the bar; shown without a bar too (--quiet): notes say what happened to the records."""
         if self._progress is not None:
             self._progress.console.print(message, markup=False, highlight=False)
-        elif self.enabled:
+        else:
             print(message, file=sys.stderr, flush=True)
 
     def __exit__(self, *exc: object) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,13 +11,14 @@ from typing import TYPE_CHECKING, Any
 
 from nlap_local.core.errors import NlapError
 from nlap_local.eval.progress import SweepBar, Tally
-from nlap_local.eval.store import RecordStore, cell_key
+from nlap_local.eval.store import RecordStore, StoreError, cell_key
 from nlap_local.eval.sweep import BASELINES, Cell, SweepConfig, cells
 
 if TYPE_CHECKING:
     from nlap_local.backends.protocol import Backend
 
 RECORDS = "records.jsonl"
+BACKEND_ERROR = "backend_error"  # policy.execute's reason for an episode whose model server failed
 SWEEP_FILE = "sweep.json"
 
 
@@ -36,6 +38,7 @@ class SweepResult:
     ran: int
     torn_tail_bytes: int
     seconds: float
+    backend_failures: int = 0  # episodes of this invocation whose model server failed (reason backend_error)
 
 
 def store_for(run_dir: Path) -> RecordStore:
@@ -55,14 +58,27 @@ def load_run_config(run_dir: Path) -> SweepConfig:
 
 
 def _write_config(run_dir: Path, config: SweepConfig) -> None:
-    run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / SWEEP_FILE
     text = json.dumps(config.to_dict(), indent=2) + "\n"
-    if path.is_file() and path.read_text(encoding="utf-8") != text:
-        # a changed sweep in the same folder: keep the earlier config beside it, records stay valid per cell
-        previous = run_dir / "sweep.previous.json"
-        previous.write_text(path.read_text(encoding="utf-8"), encoding="utf-8")
-    path.write_text(text, encoding="utf-8")
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        if path.is_file() and path.read_text(encoding="utf-8") != text:
+            # a changed sweep in the same folder: keep the earlier config beside it, records stay valid per cell
+            previous = run_dir / "sweep.previous.json"
+            previous.write_text(path.read_text(encoding="utf-8"), encoding="utf-8")
+        path.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise StoreError(f"Cannot write the run folder {run_dir}: {exc.strerror or exc}"
+                         + (f" ({exc.filename})." if exc.filename else "."),
+                         hint="Choose a writable folder with --out.") from exc
+
+
+def _check_models(config: SweepConfig, todo: list[Cell]) -> None:
+    """Every model file the remaining cells need is checked before the first episode (baselines included) runs."""
+    from nlap_local.backends.factory import check_model
+
+    for model in dict.fromkeys(c.model for c in todo if not c.is_baseline):
+        check_model(model, config.backend)
 
 
 def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
@@ -76,10 +92,13 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
     loaded = store.load()
     done = {cell_key(r) for r in loaded.records}
     todo = [c for c in cells(config) if c.key not in done]
+    if factory is None:  # a factory (tests) supplies its own backends, with no files to check
+        _check_models(config, todo)
     total = len(cells(config))
     kinds = {"baseline": sum(c.is_baseline for c in todo), "model": sum(not c.is_baseline for c in todo)}
     tally = Tally(total, total - len(todo), kinds)
     clock = time.perf_counter()
+    failures = 0
     with SweepBar(tally, enabled=progress) as bar:
         if loaded.torn_tail_bytes:
             bar.note(f"eval: cut a torn last record ({loaded.torn_tail_bytes} bytes); that episode runs again")
@@ -88,6 +107,7 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
         try:
             for record in _records(config, run_dir, todo, factory):
                 store.append(record)
+                failures += record.get("reason") == BACKEND_ERROR
                 bar.update(record, "baseline" if record["model"] in BASELINES else "model")
                 if on_record:
                     on_record(record)
@@ -97,7 +117,7 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
                 f"{store.path}.", hint="Run the same command again (or `nlap eval --resume "
                 f"{run_dir}`) to resume where it stopped.") from None
     return SweepResult(run_dir, total, total - len(todo), tally.finished, loaded.torn_tail_bytes,
-                       time.perf_counter() - clock)
+                       time.perf_counter() - clock, failures)
 
 
 def _records(config: SweepConfig, run_dir: Path, todo: list[Cell],
@@ -129,7 +149,8 @@ def _parallel(config: SweepConfig, run_dir: Path, todo: list[Cell]) -> Iterator[
 
     work = functools.partial(run_baseline_cell, config, str(run_dir))
     context = multiprocessing.get_context("forkserver")
-    pool = ProcessPoolExecutor(max_workers=config.workers, mp_context=context)
+    pool = ProcessPoolExecutor(max_workers=config.workers, mp_context=context, initializer=exit_with,
+                               initargs=(os.getpid(),))
     pending = set()
     queue = iter(todo)
     try:
@@ -146,3 +167,30 @@ def _parallel(config: SweepConfig, run_dir: Path, todo: list[Cell]) -> Iterator[
                 yield future.result()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def exit_with(sweep_pid: int) -> None:
+    """A worker's initializer: exit when the sweep process is gone. A worker blocks on its task queue and
+    would outlive a sweep killed with SIGKILL (and keep the forkserver alive with it)."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while _alive(sweep_pid):
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-sweep", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:  # a killed process stays a zombie until its parent reaps it
+        return Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import os
+import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -86,25 +89,59 @@ class RecordStore:
         return {cell_key(r) for r in self.load().records}
 
     def append(self, record: Mapping[str, Any]) -> None:
-        """Write one record durably: one write() of the whole line on an O_APPEND descriptor, then fsync."""
+        """Write one record durably: the whole line in one write() on an O_APPEND descriptor, then fsync.
+
+        A write the disk refuses (full, or a file size limit) is cut back off the file at once, so the file
+        keeps only complete records; if even that fails, the next load cuts the torn line.
+        """
         cell_key(record)
         line = (json.dumps(record, ensure_ascii=False, sort_keys=True, allow_nan=False) + "\n").encode("utf-8")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
             fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         except OSError as exc:
             raise StoreError(f"Cannot open the record file {self.path}: {exc.strerror or exc}.") from exc
+        end = os.fstat(fd).st_size  # one writer per run folder: this is where the record starts
         try:
-            written = os.write(fd, line)
-            if written != len(line):
-                raise StoreError(f"Only {written} of {len(line)} bytes of a record reached {self.path} "
-                                 "(is the disk full?); the torn record will be redone on resume.")
+            _write(fd, line, self.path)
             os.fsync(fd)
         except OSError as exc:
-            raise StoreError(f"Writing a record to {self.path} failed: {exc.strerror or exc} "
-                             "(is the disk full?). Records already written are intact; resume after freeing space.") from exc
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, end)
+                os.fsync(fd)
+            raise StoreError(f"Writing a record to {self.path} failed: {exc.strerror or exc} (is the disk full?). "
+                             "The records already written are intact.",
+                             hint="Free some space, then run the same command again to resume.") from exc
         finally:
             os.close(fd)
 
     def __iter__(self) -> Iterator[dict[str, Any]]:
         return iter(self.load(repair=False).records)
+
+
+TORN_WRITE_ENV = "NLAP_TEST_TORN_WRITE"  # tests only: "N" makes this process's N-th record write stop halfway
+_appends = 0
+
+
+def _write(fd: int, line: bytes, path: Path) -> None:
+    """All of `line`: one write() in practice; a short one (a nearly full disk) is continued until the
+    kernel reports why it cannot take more."""
+    global _appends
+    _appends += 1
+    if os.environ.get(TORN_WRITE_ENV) == str(_appends):
+        _torn_write(fd, line, path)
+    rest = memoryview(line)
+    while rest:
+        written = os.write(fd, rest)
+        if written == 0:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        rest = rest[written:]
+
+
+def _torn_write(fd: int, line: bytes, path: Path) -> None:
+    # what a process killed inside write() leaves behind: half a line on disk; then wait for the kill
+    os.write(fd, line[: len(line) // 2])
+    os.fsync(fd)
+    path.with_name(path.name + ".torn").touch()
+    time.sleep(600)
+    raise SystemExit(f"{TORN_WRITE_ENV}: the test did not kill this process")
