@@ -47,7 +47,7 @@ class HttpConfig:
             "model": model or env.get(f"{ENV_PREFIX}MODEL"),
             "api_key": env.get(f"{ENV_PREFIX}API_KEY") or env.get("OPENAI_API_KEY"),
             "dialect": env.get(f"{ENV_PREFIX}DIALECT", "json_schema"),
-            "timeout_s": float(env.get(f"{ENV_PREFIX}TIMEOUT", "120")),
+            "timeout_s": _seconds(env.get(f"{ENV_PREFIX}TIMEOUT", "120"), f"{ENV_PREFIX}TIMEOUT"),
         }
         values.update({k: v for k, v in overrides.items() if v is not None})
         if not values["base_url"] or not values["model"]:
@@ -196,6 +196,16 @@ class OpenAIHttpBackend:
 
     def close(self) -> None:
         """Nothing to free: each request opens its own connection."""
+
+
+def _seconds(text: str, name: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value) or value <= 0:
+        raise BackendError(f"{name} must be a positive number of seconds, not {text!r}.")
+    return value
 
 
 def _table(reply: dict[str, Any], key: str) -> dict[str, Any]:

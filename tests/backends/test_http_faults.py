@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 
 from nlap_local.backends.constraint import OutputConstraint
-from nlap_local.backends.errors import HttpBackendError
+from nlap_local.backends.errors import BackendError, HttpBackendError
 from nlap_local.backends.openai_http import HttpConfig, OpenAIHttpBackend
 
 from .backend_helpers import planning_request
@@ -102,3 +102,11 @@ def test_odd_usage_numbers_read_as_zero(usage: Any) -> None:
 def test_bodies_that_are_no_chat_completion_are_bad_responses(body: Any) -> None:
     error, _, seen = failure(["raw:" + json.dumps(body)], max_retries=3)
     assert error.kind == "bad_response" and len(seen) == 1
+
+
+@pytest.mark.parametrize("value", ["soon", "0", "-1", "inf"])
+def test_a_bad_timeout_setting_is_a_clear_error(monkeypatch: pytest.MonkeyPatch, value: str) -> None:
+    monkeypatch.setenv("NLAP_OPENAI_BASE_URL", "http://127.0.0.1:1/v1")
+    monkeypatch.setenv("NLAP_OPENAI_TIMEOUT", value)
+    with pytest.raises(BackendError, match=f"NLAP_OPENAI_TIMEOUT must be a positive number of seconds, not '{value}'"):
+        HttpConfig.from_env("m")
