@@ -28,7 +28,8 @@ class TextCollector:
         # A constraint decides its own end; stop strings could cut a JSON string in half.
         self._stops = request.sampling.stop if masker is None else ()
         self.tokens: list[int] = []
-        self.sampled = 0
+        self.sampled = 0  # tokens produced, sampled or forced (EOS included)
+        self.forced = 0  # of those, how many the grammar forced (the backend counts them)
         self.finish = "length"
         self._cut: int | None = None
 
@@ -73,6 +74,7 @@ def finish_completion(collector: TextCollector, request: GenerationRequest, back
     return Completion(
         text=text, finish_reason=collector.finish, prompt_tokens=prompt_tokens,
         completion_tokens=collector.sampled, prefill_seconds=prefill_s, decode_seconds=decode_s,
+        forced_tokens=collector.forced, token_ids=tuple(collector.tokens),
         prompt_tokens_evaluated=prompt_tokens - reused, prompt_tokens_reused=reused,
         backend=backend, model=model, parsed=parsed,
         validation_error=str(error) if error else None, validation_kind=error.kind if error else None)

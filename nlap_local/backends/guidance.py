@@ -69,6 +69,10 @@ class TokenMasker:
             raise BackendError(f"The grammar refused token {token} after masking: {self.matcher.get_error()}")
         self.consumed += 1
 
+    def forced_tokens(self) -> list[int]:
+        """The tokens the grammar allows as the only continuation from here (not yet consumed)."""
+        return list(self.matcher.compute_ff_tokens())
+
     @property
     def done(self) -> bool:
         """The grammar is complete and admits nothing but end-of-sequence."""

@@ -14,6 +14,7 @@ from nlap_local.backends.errors import BackendError
 from nlap_local.backends.guidance import MaskerCache, TokenMasker, require_llguidance
 from nlap_local.backends.options import LocalOptions
 from nlap_local.backends.protocol import Completion, GenerationRequest, common_prefix_length
+from nlap_local.backends.sampling import TokenPicker
 from nlap_local.core.errors import MissingExtraError
 
 
@@ -33,6 +34,8 @@ class LlamaCppBackend:
     def __init__(self, entry: ModelEntry, path: Path, options: LocalOptions | None = None) -> None:
         options = options or LocalOptions()
         llama_cpp = _require_llama()
+        import numpy as np
+
         self._llg = require_llguidance("llama")
         self.model_id = entry.id
         self.model_sha256 = entry.sha256
@@ -45,6 +48,12 @@ class LlamaCppBackend:
             raise BackendError(f"llama.cpp could not load {path}: {exc}") from exc
         self._vocab = llama_cpp.llama_model_get_vocab(self._llm.model)
         self._llama_cpp = llama_cpp
+        self._np = np
+        self._ctx = self._llm.ctx
+        self.n_ctx = int(self._llm.n_ctx())
+        self._n_batch = int(self._llm.n_batch)
+        self._held: list[int] = []  # the tokens in llama.cpp's KV state (sequence 0), in order
+        self.fast_forward = options.fast_forward
         self.n_vocab = int(self._llm.n_vocab())
         bos, eos = self._token_text(self._llm.token_bos()), self._token_text(self._llm.token_eos())
         self.chat_format: ChatFormat = chat_format_for(entry, path, bos, eos, options.chat_template)
@@ -80,60 +89,82 @@ class LlamaCppBackend:
         return list(self._llm.tokenize(text.encode("utf-8"), add_bos=False, special=True))
 
     def generate(self, request: GenerationRequest) -> Completion:
-        """Greedy (or seeded) decoding, masked by llguidance when the request has a constraint."""
+        """Greedy (or seeded) decoding, masked by llguidance when the request has a constraint.
+
+        The loop talks to llama.cpp directly (one `llama_decode` per step, logits read in place), so the
+        kit adds little beyond the model's own work. Tokens the grammar forces are decoded together in
+        one batch when `fast_forward` is on: they cost one step instead of one each.
+        """
         masker = self._maskers.get(request.constraint) if request.constraint else None
         prompt = self.tokenize_prompt(request)
-        if len(prompt) + request.sampling.max_tokens > self._llm.n_ctx():
+        if len(prompt) + request.sampling.max_tokens > self.n_ctx:
             raise BackendError(f"The prompt ({len(prompt)} tokens) plus max_tokens ({request.sampling.max_tokens}) "
-                               f"exceeds the context window ({self._llm.n_ctx()}).",
+                               f"exceeds the context window ({self.n_ctx}).",
                                hint="Load the backend with a larger n_ctx or lower max_tokens.")
-        reused = self._reusable_prefix(prompt)
-        s = request.sampling
-        self._llm.set_seed(s.seed)
-        processors = None
-        if masker is not None:
-            processors = self._llama_cpp.LogitsProcessorList([_MaskProcessor(masker)])
+        picker = TokenPicker(request.sampling)
         collector = TextCollector(lambda ids: self._llm.detokenize(ids), request, masker)
         start = time.perf_counter()
-        self._prefill_all_but_last(prompt, reused)
-        first = start
-        generator = self._llm.generate(prompt, top_k=s.top_k if s.top_k > 0 else self.n_vocab, top_p=s.top_p,
-                                       min_p=0.0, typical_p=1.0, temp=s.temperature, repeat_penalty=1.0,
-                                       logits_processor=processors)
-        try:
-            for count, token in enumerate(generator):
-                if count == 0:
-                    first = time.perf_counter()
-                is_eog = bool(self._llama_cpp.llama_vocab_is_eog(self._vocab, token))
-                if collector.step(token, is_eog) is not StepResult.CONTINUE:
-                    break
-        finally:
-            generator.close()
+        reused = self._prefill(prompt)
+        first = None
+        while True:
+            token = picker.pick(self._last_logits(), masker.allowed() if masker else None)
+            if first is None:
+                first = time.perf_counter()
+            is_eog = bool(self._llama_cpp.llama_vocab_is_eog(self._vocab, token))
+            result = collector.step(token, is_eog)
+            batch = [token]
+            if masker is not None and self.fast_forward and result is StepResult.CONTINUE:
+                for forced in masker.forced_tokens():
+                    result = collector.step(forced, False)
+                    collector.forced += 1
+                    batch.append(forced)
+                    if result is not StepResult.CONTINUE:
+                        break
+            if result is not StepResult.CONTINUE:
+                break
+            self._decode(batch)
         end = time.perf_counter()
         return finish_completion(collector, request, self.name, self.model_id, len(prompt), reused,
                                  first - start, end - first)
 
-    def _prefill_all_but_last(self, prompt: list[int], reused: int) -> None:
-        # The last prompt token is always evaluated alone, as it is when the prefix is reused: a token's
-        # logits differ slightly between a batch of one and a longer batch, and a cold cache must give the
-        # same greedy text as a warm one.
-        if reused == 0:
-            self._llm.reset()
-        else:
-            self._llm.n_tokens = reused  # eval() drops the KV entries past n_tokens first
-        if len(prompt) - 1 > reused:
-            self._llm.eval(prompt[reused:-1])
+    def _prefill(self, prompt: list[int]) -> int:
+        """Keep the longest cached prefix, evaluate the rest; returns how many prompt tokens were reused."""
+        # The last prompt token is always evaluated on its own, as it is when the whole prompt is cached:
+        # a token's logits differ slightly between a batch of one and a longer batch, and a cold cache must
+        # give the same greedy text as a warm one.
+        reused = min(common_prefix_length(self._held, prompt), len(prompt) - 1)
+        memory = self._llama_cpp.llama_get_memory(self._ctx)
+        if reused == 0 or not self._llama_cpp.llama_memory_seq_rm(memory, 0, reused, -1):
+            self._llama_cpp.llama_memory_clear(memory, True)
+            reused = 0
+        del self._held[reused:]
+        self._decode(prompt[reused:-1])
+        self._decode(prompt[-1:])
+        return reused
 
-    def _reusable_prefix(self, prompt: list[int]) -> int:
-        # Mirrors Llama.generate: it keeps the common prefix, but re-evaluates one token when the whole
-        # prompt is cached (it needs fresh logits). Counted before the call, since generate() changes state.
-        held = self._llm.n_tokens
-        common = common_prefix_length(self._llm.input_ids[:held].tolist(), prompt) if held else 0
-        return min(common, len(prompt) - 1)
+    def _decode(self, tokens: list[int]) -> None:
+        """Append `tokens` to the KV state, n_batch at a time; logits come out for the last one."""
+        llama_cpp = self._llama_cpp
+        for i in range(0, len(tokens), self._n_batch):
+            chunk = tokens[i: i + self._n_batch]
+            ids = (llama_cpp.llama_token * len(chunk))(*chunk)
+            code = llama_cpp.llama_decode(self._ctx, llama_cpp.llama_batch_get_one(ids, len(chunk)))
+            if code != 0:
+                self._held.clear()
+                raise BackendError(f"llama.cpp could not decode {len(chunk)} tokens after {len(self._held)} "
+                                   f"(llama_decode returned {code}).",
+                                   hint="The context window may be full: lower max_tokens or raise n_ctx.")
+            self._held.extend(chunk)
+
+    def _last_logits(self) -> Any:
+        """The logits row of the last decoded token: a view of llama.cpp's buffer, valid until the next decode."""
+        pointer = self._llama_cpp.llama_get_logits_ith(self._ctx, -1)
+        return self._np.ctypeslib.as_array(pointer, shape=(self.n_vocab,))
 
     def reset(self) -> None:
         """Forget the KV state (the next prompt is evaluated in full); benchmarks use it."""
-        self._llm.reset()
+        self._llama_cpp.llama_memory_clear(self._llama_cpp.llama_get_memory(self._ctx), True)
+        self._held.clear()
 
     def close(self) -> None:
         """Free the model."""
@@ -142,15 +173,26 @@ class LlamaCppBackend:
             llm.close()
 
 
-class _MaskProcessor:
-    """llama-cpp-python logits processor: tokens the grammar forbids get -inf (the rest is untouched)."""
+class LlamaTokenizer:
+    """A catalog GGUF's tokenizer and chat format alone (vocab only, no weights): prompt token counts cheaply."""
 
-    def __init__(self, masker: TokenMasker) -> None:
-        self._masker = masker
-        import numpy as np
+    def __init__(self, entry: ModelEntry, path: Path, chat_template: str | None = None) -> None:
+        llama_cpp = _require_llama()
+        self._llm = llama_cpp.Llama(str(path), vocab_only=True, verbose=False)
+        text = lambda token: self._llm.detokenize([token], special=True).decode("utf-8", errors="replace")  # noqa: E731
+        self.chat_format = chat_format_for(entry, path, text(self._llm.token_bos()), text(self._llm.token_eos()),
+                                           chat_template)
 
-        self._np = np
+    @classmethod
+    def from_entry(cls, entry: ModelEntry) -> LlamaTokenizer:
+        from nlap_local.backends.fetch import require_cached
 
-    def __call__(self, input_ids: Any, scores: Any) -> Any:
-        allowed = self._masker.allowed()
-        return self._np.where(allowed[: scores.shape[0]], scores, -self._np.inf).astype(self._np.float32, copy=False)
+        return cls(entry, require_cached(entry))
+
+    def tokenize_prompt(self, request: GenerationRequest) -> list[int]:
+        """The same tokens LlamaCppBackend.tokenize_prompt gives."""
+        text = self.chat_format.render(request.messages)
+        return list(self._llm.tokenize(text.encode("utf-8"), add_bos=False, special=True))
+
+    def close(self) -> None:
+        self._llm.close()

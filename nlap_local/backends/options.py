@@ -27,6 +27,7 @@ class LocalOptions:
     chat_template: str | None = None  # a Jinja text that replaces the catalog's / GGUF's template
     allow_online: bool = False
     verbose: bool = False
+    fast_forward: bool = True  # llama.cpp: decode tokens the grammar forces as one batch
 
     def threads(self) -> int:
         """Threads to run with."""

@@ -93,6 +93,8 @@ class Completion:
     validation_error: str | None = None
     validation_kind: str | None = None
     replayed: bool = False
+    forced_tokens: int = 0  # completion tokens the grammar forced (decoded as a batch, not sampled)
+    token_ids: tuple[int, ...] = ()  # the completion's tokens (local backends), EOS excluded
 
     @property
     def decode_tokens_per_second(self) -> float:
@@ -114,7 +116,8 @@ class Completion:
     def from_dict(cls, data: dict[str, Any]) -> Completion:
         """The inverse of `to_dict`."""
         parsed = data.get("parsed")
-        return cls(**{**data, "parsed": ParsedOutput(**parsed) if parsed else None})
+        return cls(**{**data, "parsed": ParsedOutput(**parsed) if parsed else None,
+                      "token_ids": tuple(data.get("token_ids", ()))})
 
 
 @runtime_checkable

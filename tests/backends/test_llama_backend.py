@@ -84,3 +84,26 @@ def test_uncompilable_constraint_raises(llama_backend: Any) -> None:
 def test_prefix_order_groups_shared_prompts() -> None:
     a1, b1, a2, b2 = (GenerationRequest.chat(f"scene {i}", system=s) for i, s in enumerate("abab"))
     assert prefix_order([a1, b1, a2, b2]) == [0, 2, 1, 3]
+
+
+def test_fast_forward_batches_forced_tokens_and_stays_valid(llama_backend: Any, plan_constraint: OutputConstraint) -> None:
+    from nlap_local.backends.fetch import require_cached
+    from nlap_local.backends.llamacpp import LlamaCppBackend
+    from nlap_local.backends.options import LocalOptions
+
+    from .backend_helpers import require_default_model
+
+    assert llama_backend.fast_forward  # the default
+    request = planning_request(plan_constraint)
+    fast = llama_backend.generate(request)
+    assert fast.forced_tokens > 0 and fast.validation_error is None, fast.text
+    assert llama_backend.generate(request).text == fast.text
+    assert llama_backend._llm.detokenize(list(fast.token_ids)).decode() == fast.text
+    entry = require_default_model()
+    stepwise = LlamaCppBackend(entry, require_cached(entry), LocalOptions(fast_forward=False))
+    try:
+        slow = stepwise.generate(request)
+    finally:
+        stepwise.close()
+    assert slow.forced_tokens == 0 and slow.validation_error is None, slow.text
+    assert slow.parsed is not None and slow.parsed.value["actions"][0]["target_object_id"] in IDS
