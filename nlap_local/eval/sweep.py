@@ -138,19 +138,33 @@ def validate(config: SweepConfig) -> SweepConfig:
 
 
 def cells(config: SweepConfig) -> list[Cell]:
-    """Every episode of the sweep, in run order: per model, per condition, per task, then seeds.
+    """Every episode of the sweep, in run order.
 
-    Episodes that share a system prompt and an example (same model, condition and task) run back to back,
-    so llama.cpp reuses the KV state of that common prefix; baselines run once per episode, not per condition.
+    Per model, prompts that share the longest prefix run back to back, so llama.cpp keeps that prefix's
+    KV state: tasks that show the same in-context example form a group; in a group, conditions (the
+    system prompt and the example's description are shared, its answer differs), then tasks, levels,
+    describers and seeds. Over a sweep this evaluates as few prompt tokens as any prefix cache could
+    (`nlap bench reuse` measures it). Baselines run once per episode, not per condition.
     """
+    from nlap_local.policy.prompts import example_for
+
     out: list[Cell] = []
     for model in config.models:
-        conditions = (NO_CONDITION,) if model in BASELINES else config.conditions
-        for condition in conditions:
-            for describer in ([config.describers[0]] if model == ORACLE else config.describers):
-                for task in config.tasks:
+        if model in BASELINES:
+            describers = [config.describers[0]] if model == ORACLE else list(config.describers)
+            out.extend(Cell(task, level, seed, model, NO_CONDITION, describer)
+                       for describer in describers for task in config.tasks
+                       for level in task_levels(task, config.levels) for seed in config.seeds)
+            continue
+        groups: dict[str, list[str]] = {}
+        for task in config.tasks:
+            groups.setdefault(example_for(task), []).append(task)
+        for tasks in groups.values():
+            for condition in config.conditions:
+                for task in tasks:
                     for level in task_levels(task, config.levels):
-                        out.extend(Cell(task, level, seed, model, condition, describer) for seed in config.seeds)
+                        out.extend(Cell(task, level, seed, model, condition, describer)
+                                   for describer in config.describers for seed in config.seeds)
     return out
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -12,6 +13,7 @@ import time
 from pathlib import Path
 
 from nlap_local.backends.scripted import ScriptedBackend
+from nlap_local.eval.reuse import common_prefix
 from nlap_local.eval.run import run_sweep, store_for
 from nlap_local.eval.store import cell_key
 from nlap_local.eval.sweep import SweepConfig, cells, validate
@@ -53,19 +55,29 @@ def test_two_tasks_two_seeds_write_the_expected_records(tmp_path: Path) -> None:
     assert all(r["success"] and r["condition"] == "-" for r in baselines)
 
 
-def test_model_episodes_run_grouped_by_condition_and_task(tmp_path: Path) -> None:
+def test_model_episodes_run_grouped_by_shared_example_then_condition(tmp_path: Path) -> None:
     backends: list[ScriptedBackend] = []
 
     def factory(model: str) -> ScriptedBackend:
         backends.append(scripted(model))
         return backends[-1]
 
-    run_sweep(sweep(models=(MODEL,)), tmp_path, progress=False, factory=factory)
+    # follow_motion shows rearrange_then_restore's example (the paper's table), so the two run together
+    config = sweep(models=(MODEL,), tasks=("rearrange_then_restore", "rotate", "follow_motion"))
+    order = [(c.task, c.condition, c.seed) for c in cells(config)]
+    assert order == [(t, c, s) for t, c in [("rearrange_then_restore", "cot"), ("follow_motion", "cot"),
+                                            ("rearrange_then_restore", "no_cot"), ("follow_motion", "no_cot"),
+                                            ("rotate", "cot"), ("rotate", "no_cot")] for s in (0, 1)]
+    run_sweep(config, tmp_path, progress=False, factory=factory)
     assert len(backends) == 1  # the model is loaded once for the whole sweep
     users = [r.messages[-1].content for r in backends[0].requests]
-    firsts = [u[:200] for u in users]
-    # consecutive requests of one condition and task share the example block: the prefix llama.cpp reuses
-    assert firsts[0] == firsts[1] and firsts[2] == firsts[3] and firsts[1] != firsts[2]
+    shared = [common_prefix(a, b) for a, b in itertools.pairwise(users)]
+    example = users[0].index("\nINPUT\n")  # the example block ends where the episode begins
+    # within a task and condition, and across tasks of one example, the whole example block is shared
+    assert all(n > example for n in shared[:3])
+    assert shared[3] < example  # cot -> no_cot: the example's answer differs, its description does not
+    assert shared[3] > users[0].index("OUTPUT:")
+    assert shared[7] < users[0].index("OUTPUT:")  # a different example
 
 
 def test_a_second_run_skips_everything_and_writes_nothing(tmp_path: Path) -> None:

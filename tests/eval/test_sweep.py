@@ -61,13 +61,14 @@ def test_levels_paper_all_and_explicit() -> None:
     assert task_levels("follow_motion", ["L1"]) == []  # a novel task does not exist at L1: skipped there
 
 
-def test_cells_group_model_condition_task_and_run_baselines_once() -> None:
+def test_cells_group_model_example_condition_task_and_run_baselines_once() -> None:
     config = validate(SweepConfig(tasks=("rotate", "follow_motion"), episodes=2,
                                   models=("smollm2-135m-instruct-q4_1", "oracle"), conditions=("cot", "no_cot")))
     order = [(c.model, c.condition, c.task, c.seed) for c in cells(config)]
     model = "smollm2-135m-instruct-q4_1"
-    assert order == [(model, "cot", "rotate", 0), (model, "cot", "rotate", 1), (model, "cot", "follow_motion", 0),
-                     (model, "cot", "follow_motion", 1), (model, "no_cot", "rotate", 0), (model, "no_cot", "rotate", 1),
+    # rotate and follow_motion show different examples: each task is one group, conditions inside it
+    assert order == [(model, "cot", "rotate", 0), (model, "cot", "rotate", 1), (model, "no_cot", "rotate", 0),
+                     (model, "no_cot", "rotate", 1), (model, "cot", "follow_motion", 0), (model, "cot", "follow_motion", 1),
                      (model, "no_cot", "follow_motion", 0), (model, "no_cot", "follow_motion", 1),
                      ("oracle", NO_CONDITION, "rotate", 0), ("oracle", NO_CONDITION, "rotate", 1),
                      ("oracle", NO_CONDITION, "follow_motion", 0), ("oracle", NO_CONDITION, "follow_motion", 1)]
