@@ -7,7 +7,9 @@ import click
 from nlap_local.cli.lazy import LazyGroup
 
 BENCHMARKS: dict[str, str] = {"sim": "nlap_local.cli.sim:bench_sim", "backends": "nlap_local.cli.bench_backends:backends",
-                              "fuzz": "nlap_local.cli.fuzz:bench_fuzz"}
+                              "fuzz": "nlap_local.cli.fuzz:bench_fuzz",
+                              "episode": "nlap_local.cli.bench_episode:bench_episode",
+                              "reuse": "nlap_local.cli.bench_reuse:bench_reuse", "all": "nlap_local.cli.bench_all:bench_all"}
 
 
 @click.group(cls=LazyGroup, lazy_commands=BENCHMARKS)

@@ -93,6 +93,13 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
                                "skipped": result.skipped, "seconds": round(result.seconds, 1)}
     click.echo(f"eval: {result.ran} episodes run, {result.skipped} already done, {result.total} in the sweep; "
                f"{result.seconds / 60:.1f} min. Records: {run_dir / 'records.jsonl'}", err=True)
+    summary.update(_costs(run_dir))
+    if summary["prompt_tokens"]:
+        click.echo(f"eval: prompt tokens evaluated {summary['prompt_tokens_evaluated']:,} of "
+                   f"{summary['prompt_tokens']:,} ({summary['prompt_tokens_evaluated'] / summary['prompt_tokens']:.3f}; "
+                   "the rest reused from the previous prompt's KV state) over the sweep's model episodes; "
+                   f"peak RSS {summary['peak_rss_mb']:.0f} MB (largest worker {summary['workers_peak_rss_mb']:.0f} MB).",
+                   err=True)
     if result.backend_failures:
         summary["backend_failures"] = result.backend_failures
         click.echo(f"eval: {result.backend_failures} of those episodes failed in the model's backend (reason "
@@ -106,6 +113,21 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
         summary["tables"] = [t.to_dict() for t in report["tables"]]
     if as_json:
         emit_json(summary)
+
+
+def _costs(run_dir: Path) -> dict[str, Any]:
+    """Prompt tokens over every model record of the run, and this process's peak memory."""
+    import resource
+
+    from nlap_local.eval.run import store_for
+    from nlap_local.eval.sweep import BASELINES
+
+    records = [r for r in store_for(run_dir).load(repair=False).records if r["model"] not in BASELINES]
+    total = sum(r["prompt_tokens"] for r in records)
+    reused = sum(r["prompt_tokens_reused"] for r in records)
+    return {"prompt_tokens": total, "prompt_tokens_evaluated": total - reused,
+            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+            "workers_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024, 1)}
 
 
 def _report(run_dir: Path, plots: bool, html: bool) -> dict[str, Any]:

@@ -23,7 +23,12 @@ def emit_json(document: Any) -> None:
 
 def emit_table(title: str | None, columns: Sequence[str], rows: Sequence[Sequence[Any]],
                justify: dict[str, str] | None = None) -> None:
-    """Print a table to stdout for people."""
+    """Print a table to stdout for people (GitHub markdown instead when NLAP_TABLE_FORMAT=markdown)."""
+    import os
+
+    if os.environ.get("NLAP_TABLE_FORMAT") == "markdown":
+        sys.stdout.write(markdown_table(title, columns, rows) + "\n")
+        return
     from rich.console import Console
     from rich.table import Table
 
@@ -36,6 +41,17 @@ def emit_table(title: str | None, columns: Sequence[str], rows: Sequence[Sequenc
     if not console.is_terminal:
         console = Console(file=sys.stdout, width=200)  # pipes and logs: never truncate cells
     console.print(table)
+
+
+def markdown_table(title: str | None, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A GitHub markdown table, its title as a bold line above it."""
+    def cell(value: Any) -> str:
+        return "" if value is None else str(value).replace("|", "\\|").replace("\n", " ")
+
+    lines = [f"**{title}**", ""] if title else []
+    lines += ["| " + " | ".join(cell(c) for c in columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
 
 
 def human_bytes(size: int) -> str:

@@ -1,0 +1,106 @@
+"""`nlap bench all`: every benchmark in turn, one process each, written to BENCHMARKS.md with the machine."""
+
+from __future__ import annotations
+
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import click
+
+from nlap_local.core.progress import note
+
+SECOND_MODEL = "qwen2.5-coder-0.5b-instruct-q4_k_m"
+# (benchmark, arguments) in run order; `make bench` runs them all.
+PLAN: list[tuple[str, list[str]]] = [
+    ("sim", []),
+    ("backends", []),
+    ("episode", []),
+    ("episode", ["--model", SECOND_MODEL, "--episodes", "4", "--repeats", "2"]),
+    ("episode", ["--no-fast-forward", "--episodes", "4", "--repeats", "2"]),
+    ("reuse", []),
+    ("fuzz", []),
+]
+PACKAGES = ("llama-cpp-python", "llguidance", "pybullet", "numpy", "torch", "transformers")
+
+
+@click.command("all")
+@click.option("--only", multiple=True, help="Run only these benchmarks (repeatable): sim, backends, episode, reuse, fuzz.")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=Path("BENCHMARKS.md"),
+              show_default=True, help="The markdown file to write (rewritten after each benchmark).")
+def bench_all(only: tuple[str, ...], out: Path) -> None:
+    """Run the benchmarks one after another, each as `nlap bench NAME ...` in its own process, and write
+    their tables, the exact commands and the machine (nproc, CPU model, versions) to one markdown file.
+    Run it alone on the machine: anything else running skews every number."""
+    names = {name for name, _ in PLAN}
+    unknown = sorted(set(only) - names)
+    if unknown:
+        raise click.BadParameter(f"unknown benchmark {', '.join(unknown)}; choose from {', '.join(sorted(names))}",
+                                 param_hint="--only")
+    plan = [(name, args) for name, args in PLAN if not only or name in only]
+    sections: list[str] = []
+    failed = 0
+    started = time.perf_counter()
+    for i, (name, args) in enumerate(plan, start=1):
+        command = ["nlap", "bench", name, *args]
+        note(f"bench all: [{i}/{len(plan)}] {shlex.join(command)}")
+        clock = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "nlap_local", "bench", name, *args], stdout=subprocess.PIPE,
+                              text=True, env={**os.environ, "NLAP_TABLE_FORMAT": "markdown"}, check=False)
+        seconds = time.perf_counter() - clock
+        body = done.stdout.strip() if done.returncode == 0 else (
+            f"Failed with exit code {done.returncode}; its messages are on the terminal that ran it.\n\n"
+            + done.stdout.strip())
+        failed += done.returncode != 0
+        sections.append(f"## `{shlex.join(command)}`\n\n{body}\n\n_{seconds:.0f} s._\n")
+        out.write_text(_document(sections, time.perf_counter() - started), encoding="utf-8")
+    note(f"bench all: wrote {out} ({len(plan) - failed} of {len(plan)} benchmarks succeeded)")
+    if failed:
+        raise SystemExit(1)
+
+
+def _document(sections: list[str], seconds: float) -> str:
+    header = ["# Benchmarks", "",
+              "Written by `make bench` (`nlap bench all`); every number is measured on the machine below, with",
+              "nothing else running. Re-run any section with its command. Timings on shared machines are noisy:",
+              "each benchmark reports medians over repetitions.", "", "| machine | |", "|---|---|"]
+    header += [f"| {key} | {value} |" for key, value in _machine().items()]
+    header += ["", f"Total: {seconds / 60:.1f} min.", ""]
+    return "\n".join(header) + "\n" + "\n".join(sections)
+
+
+def _machine() -> dict[str, str]:
+    from importlib import metadata
+
+    from nlap_local import __version__
+    from nlap_local.eval.runner import provenance
+
+    revision = provenance()["git_revision"]
+    revision = revision[:12] + ("-dirty" if revision.endswith("-dirty") else "")
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        memory = f"{os.sysconf('SC_PAGE_SIZE') * os.sysconf('SC_PHYS_PAGES') / 2**30:.1f} GiB"
+    except (ValueError, OSError):
+        memory = "unknown"
+    versions = []
+    for package in PACKAGES:
+        try:
+            versions.append(f"{package} {metadata.version(package)}")
+        except metadata.PackageNotFoundError:
+            continue
+    return {"date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"), "nproc": str(os.cpu_count()),
+            "usable cores": str(len(os.sched_getaffinity(0))) if hasattr(os, "sched_getaffinity") else "?",
+            "CPU": cpu, "memory": memory, "OS": platform.platform(), "Python": platform.python_version(),
+            "nlap-local": f"{__version__} ({revision})", "packages": ", ".join(versions)}

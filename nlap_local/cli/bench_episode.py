@@ -1,0 +1,64 @@
+"""`nlap bench episode`: kit wall time per episode against raw llama.cpp doing the same token work."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from nlap_local.cli.output import emit_json, emit_table, json_option
+from nlap_local.core.progress import note
+
+
+@click.command("episode")
+@click.option("--model", default=None, help="Catalog id of a llama.cpp model (default: the kit's default).")
+@click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
+              help="Sweep TOML whose model episodes are timed, in its run order (default: the reproduce-small sweep).")
+@click.option("--episodes", type=int, default=8, show_default=True, help="How many of the sweep's model episodes.")
+@click.option("--repeats", type=int, default=3, show_default=True, help="Passes over them (medians are shown).")
+@click.option("--fast-forward/--no-fast-forward", default=True, show_default=True,
+              help="Decode tokens the grammar forces as one batch (the backend's default); off, the kit takes "
+                   "one step per token, as the raw replay does.")
+@click.option("--profile", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write a cProfile of the first pass's kit episodes here and list its top functions.")
+@json_option
+def bench_episode(model: str | None, config_path: Path | None, episodes: int, repeats: int, fast_forward: bool,
+                  profile: Path | None, as_json: bool) -> None:
+    """Run a sweep's first model episodes through the kit (simulate, describe, prompt, generate under the
+    grammar, parse, execute, store) and replay each one's token work on raw llama.cpp: the same GGUF, the
+    same prompt tokens and prefix reuse, the same number of greedy steps, no kit code. Reports kit wall
+    time / raw LLM time (target <= 1.10). Run it alone on the machine (under the shared lock).
+    """
+    from nlap_local.backends.catalog import DEFAULT_MODEL
+    from nlap_local.core.paths import REPO_DIR
+    from nlap_local.eval.bench_episode import measure
+    from nlap_local.eval.sweep import load_sweep
+
+    if episodes < 1 or repeats < 1:
+        raise click.BadParameter("--episodes and --repeats must be at least 1")
+    config = load_sweep(config_path or REPO_DIR / "configs" / "reproduce-small.toml")
+    result = measure(config, model or DEFAULT_MODEL, episodes, repeats, fast_forward=fast_forward,
+                     profile=profile, progress=note)
+    if as_json:
+        emit_json(result)
+        return
+    columns = ["task", "cond", "seed", "prompt", "evaluated", "completion", "forced", "kit wall s", "in LLM s",
+               "rest s", "raw LLM s", "wall/raw"]
+    emit_table(f"nlap bench episode: {result['model']}, {result['threads']} threads (median of {repeats} passes, fast-forward {'on' if fast_forward else 'off'})",
+               columns, [[r["task"], r["condition"], r["seed"], r["prompt_tokens"], r["evaluated"],
+                          r["completion_tokens"], r["forced"], r["wall_s"], r["llm_s"], r["rest_s"], r["raw_s"],
+                          r["wall_over_raw"]] for r in result["rows"]])
+    m = result["median"]
+    summary = [["kit wall (all episodes)", f"{m['wall_s']:.2f} s"], ["inside the LLM", f"{m['llm_s']:.2f} s"],
+               ["rest of the kit", f"{m['rest_s']:.2f} s ({100 * m['rest_share']:.1f} %)"],
+               ["raw llama.cpp", f"{m['raw_s']:.2f} s"], ["kit LLM / raw", f"{m['llm_over_raw']:.3f}"],
+               ["kit wall / raw (target <= 1.10)", f"{m['wall_over_raw']:.3f}"],
+               ["prompt tokens evaluated / total", f"{result['prompt_tokens_evaluated']} / {result['prompt_tokens']}"],
+               ["model load (apart)", f"{result['load_s']} s"], ["peak RSS (kit + raw contexts)",
+                                                                f"{result['peak_rss_mb']} MB"]]
+    summary.append(["kit wall / raw per pass", ", ".join(f"{v:.3f}" for v in result["wall_over_raw_per_pass"])])
+    emit_table("Totals (sums of the per-episode medians)", ["", "value"], summary, justify={"value": "right"})
+    if "profile" in result:
+        emit_table(f"Top functions by own time (first pass; {result['profile']['file']})",
+                   ["function", "calls", "own s", "cumulative s"],
+                   [[f["function"], f["calls"], f["tottime_s"], f["cumtime_s"]] for f in result["profile"]["top"]])

@@ -1,0 +1,168 @@
+"""`nlap bench episode`: a sweep's episodes through the kit, each replayed on raw llama.cpp for the ratio."""
+
+from __future__ import annotations
+
+import cProfile
+import io
+import pstats
+import resource
+import statistics
+import tempfile
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from nlap_local.eval.sweep import Cell, SweepConfig, cells
+
+
+@dataclass(frozen=True)
+class EpisodeTiming:
+    """One episode: the kit's wall time, the part of it inside the model, and raw llama.cpp's time."""
+
+    task: str
+    condition: str
+    seed: int
+    prompt_tokens: int
+    evaluated: int
+    completion_tokens: int
+    forced: int
+    wall: float
+    llm: float
+    raw: float
+
+    @property
+    def rest(self) -> float:
+        return self.wall - self.llm
+
+
+class _Recorder:
+    """Passes requests to the real backend and keeps the last prompt's token ids (timed apart)."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.name, self.model_id, self.model_sha256 = inner.name, inner.model_id, inner.model_sha256
+        self.prompt: list[int] = []
+        self.completion: Any = None
+        self.untimed = 0.0
+
+    def generate(self, request: Any) -> Any:
+        self.completion = self.inner.generate(request)
+        clock = time.perf_counter()
+        self.prompt = self.inner.tokenize_prompt(request)
+        self.untimed += time.perf_counter() - clock
+        return self.completion
+
+    def close(self) -> None:
+        """The bench closes the real backend itself."""
+
+
+def bench_cells(config: SweepConfig, model: str, episodes: int) -> list[Cell]:
+    """The first `episodes` model cells of the sweep, in run order."""
+    chosen = [c for c in cells(replace(config, models=(model,)))][:episodes]
+    if not chosen:
+        raise ValueError("the sweep has no model episodes")
+    return chosen
+
+
+def measure(config: SweepConfig, model: str, episodes: int, repeats: int, *, fast_forward: bool = True,
+            profile: Path | None = None, progress: Any = None) -> dict[str, Any]:
+    """Run the episodes `repeats` times (fresh KV state each time); after each kit episode, replay its
+    token work on raw llama.cpp. Model loading is timed apart."""
+    from nlap_local.backends.catalog import get_entry
+    from nlap_local.backends.fetch import require_cached
+    from nlap_local.backends.llamacpp import LlamaCppBackend
+    from nlap_local.backends.options import LocalOptions
+    from nlap_local.backends.raw_llama import RawLlama
+    from nlap_local.eval.runner import PlannerCells
+    from nlap_local.eval.store import RecordStore
+
+    entry = get_entry(model)
+    chosen = bench_cells(config, entry.id, episodes)
+    clock = time.perf_counter()
+    backend = LlamaCppBackend.from_entry(entry, LocalOptions(fast_forward=fast_forward))
+    load_s = time.perf_counter() - clock
+    raw = RawLlama(require_cached(entry), backend.n_ctx, backend.threads)
+    recorder = _Recorder(backend)
+    profiler = cProfile.Profile() if profile else None
+    passes: list[list[EpisodeTiming]] = []
+    try:
+        with tempfile.TemporaryDirectory(prefix="nlap-bench-") as scratch:
+            for rep in range(repeats):
+                backend.reset()
+                run_dir = Path(scratch) / f"pass{rep}"
+                runner = PlannerCells(replace(config, models=(entry.id,)), run_dir, factory=lambda _: recorder)
+                store = RecordStore(run_dir / "records.jsonl")
+                timings = []
+                for i, cell in enumerate(chosen):
+                    if progress:
+                        progress(f"bench episode: pass {rep + 1}/{repeats}, episode {i + 1}/{len(chosen)} "
+                                 f"({cell.task} {cell.condition} seed {cell.seed})")
+                    recorder.untimed = 0.0
+                    if profiler and rep == 0:
+                        profiler.enable()
+                    clock = time.perf_counter()
+                    record = runner.run(cell)
+                    store.append(record)
+                    wall = time.perf_counter() - clock - recorder.untimed
+                    if profiler and rep == 0:
+                        profiler.disable()
+                    done = recorder.completion
+                    base = raw.replay(recorder.prompt, done.prompt_tokens_reused, list(done.token_ids),
+                                      done.completion_tokens)
+                    timings.append(EpisodeTiming(cell.task, cell.condition, cell.seed, done.prompt_tokens,
+                                                 done.prompt_tokens_evaluated, done.completion_tokens,
+                                                 done.forced_tokens, wall,
+                                                 done.prefill_seconds + done.decode_seconds, base.total))
+                passes.append(timings)
+    finally:
+        backend.close()
+        raw.close()
+    result = summarize(passes)
+    result.update({"model": entry.id, "threads": backend.threads, "fast_forward": fast_forward,
+                   "episodes": len(chosen), "repeats": repeats, "load_s": round(load_s, 2),
+                   "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)})
+    if profiler and profile:
+        profiler.dump_stats(str(profile))
+        result["profile"] = {"file": str(profile), "top": top_functions(profiler)}
+    return result
+
+
+def summarize(passes: list[list[EpisodeTiming]]) -> dict[str, Any]:
+    """Per-episode medians over passes, and totals of those medians (one slow pass moves neither much:
+    this machine has spikes that double one episode's time)."""
+    rows: list[dict[str, Any]] = []
+    sums = [0.0, 0.0, 0.0]
+    for i, first in enumerate(passes[0]):
+        runs = [p[i] for p in passes]
+
+        def med(key: str, runs: list[EpisodeTiming] = runs) -> float:
+            return statistics.median(getattr(r, key) for r in runs)
+
+        wall, llm, raw = med("wall"), med("llm"), med("raw")
+        sums = [sums[0] + wall, sums[1] + llm, sums[2] + raw]
+        rows.append({"task": first.task, "condition": first.condition, "seed": first.seed,
+                     "prompt_tokens": first.prompt_tokens, "evaluated": first.evaluated,
+                     "completion_tokens": first.completion_tokens, "forced": first.forced,
+                     "wall_s": round(wall, 3), "llm_s": round(llm, 3), "rest_s": round(wall - llm, 3),
+                     "raw_s": round(raw, 3), "wall_over_raw": round(wall / raw, 3)})
+    wall, llm, raw = sums
+    totals = {"wall_s": round(wall, 3), "llm_s": round(llm, 3), "rest_s": round(wall - llm, 3), "raw_s": round(raw, 3),
+              "wall_over_raw": round(wall / raw, 4), "llm_over_raw": round(llm / raw, 4),
+              "rest_share": round((wall - llm) / wall, 4)}
+    per_pass = [round(sum(t.wall for t in p) / sum(t.raw for t in p), 4) for p in passes]
+    return {"median": totals, "wall_over_raw_per_pass": per_pass, "rows": rows,
+            "prompt_tokens": sum(t.prompt_tokens for t in passes[0]),
+            "prompt_tokens_evaluated": sum(t.evaluated for t in passes[0]),
+            "completion_tokens": sum(t.completion_tokens for t in passes[0]),
+            "forced_tokens": sum(t.forced for t in passes[0])}
+
+
+def top_functions(profiler: cProfile.Profile, count: int = 12) -> list[dict[str, Any]]:
+    """The functions with the most time of their own (tottime), for the bench's summary."""
+    stats = pstats.Stats(profiler, stream=io.StringIO())
+    entries = []
+    for (filename, line, name), (_, calls, tottime, cumtime, _) in stats.stats.items():  # type: ignore[attr-defined]
+        entries.append({"function": f"{Path(filename).name}:{line}({name})", "calls": calls,
+                        "tottime_s": round(tottime, 3), "cumtime_s": round(cumtime, 3)})
+    return sorted(entries, key=lambda e: -e["tottime_s"])[:count]

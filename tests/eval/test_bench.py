@@ -1,0 +1,110 @@
+"""The benchmarks' machinery: reuse counting (checked against a real sweep), the episode bench, bench all."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from nlap_local.backends.catalog import DEFAULT_MODEL
+from nlap_local.cli.output import markdown_table
+from nlap_local.eval.reuse import condition_major, floor, in_order, sweep_prompts
+from nlap_local.eval.sweep import SweepConfig, validate
+
+SHARED_EXAMPLE_TASKS = ("rearrange_then_restore", "rotate", "follow_motion")  # follow_motion shows the first's example
+
+
+def nlap(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "nlap_local", *args], capture_output=True, text=True,
+                          env={**os.environ, **(env or {})}, timeout=600, check=False)
+
+
+def test_in_order_counts_all_but_the_shared_prefix_and_always_the_last_token() -> None:
+    prompts = [[1, 2, 3, 4], [1, 2, 3, 5, 6], [1, 2, 3, 5, 6], [9]]
+    count = in_order(prompts)
+    assert (count.total, count.evaluated) == (15, 4 + 2 + 1 + 1)
+
+
+def test_floor_is_the_token_trie_size() -> None:
+    prompts = [[1, 2, 3], [7, 8], [1, 2, 4], [1, 2, 3]]  # trie: 1-2-3, 1-2-4, 7-8
+    assert floor(prompts).evaluated == 6
+    assert floor(prompts).evaluated <= in_order(sorted(prompts)).evaluated
+
+
+@pytest.fixture(scope="module")
+def tokenizer():  # type: ignore[no-untyped-def]
+    from nlap_local.backends.catalog import get_entry
+    from nlap_local.backends.llamacpp import LlamaTokenizer
+
+    from ..backends.backend_helpers import require_default_model
+
+    require_default_model()
+    loaded = LlamaTokenizer.from_entry(get_entry(DEFAULT_MODEL))
+    yield loaded
+    loaded.close()
+
+
+def test_run_order_evaluates_as_few_tokens_as_any_prefix_cache(tokenizer) -> None:  # type: ignore[no-untyped-def]
+    config = validate(SweepConfig(tasks=SHARED_EXAMPLE_TASKS, episodes=2, models=(DEFAULT_MODEL,)))
+    run = in_order(sweep_prompts(config, DEFAULT_MODEL, tokenizer.tokenize_prompt))
+    best = floor(sweep_prompts(config, DEFAULT_MODEL, tokenizer.tokenize_prompt))
+    earlier = in_order(sweep_prompts(config, DEFAULT_MODEL, tokenizer.tokenize_prompt, order=condition_major))
+    assert run.total == best.total == earlier.total
+    assert run.evaluated < earlier.evaluated
+    assert run.evaluated <= best.evaluated * 1.01  # the one-token re-evaluation per prompt is the only excess
+
+
+def test_predicted_reuse_matches_a_real_sweep(tokenizer, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from nlap_local.eval.run import run_sweep, store_for
+
+    config = validate(SweepConfig(tasks=("rearrange_then_restore", "follow_motion"), episodes=1,
+                                  models=(DEFAULT_MODEL,), max_tokens=12, transcripts=False, workers=1))
+    run_sweep(config, tmp_path, progress=False)
+    records = store_for(tmp_path).load().records
+    prompts = sweep_prompts(config, DEFAULT_MODEL, tokenizer.tokenize_prompt)
+    assert [r["prompt_tokens"] for r in records] == [len(p) for p in prompts]
+    measured = sum(r["prompt_tokens"] - r["prompt_tokens_reused"] for r in records)
+    assert measured == in_order(prompts).evaluated
+
+
+def test_bench_episode_replays_each_episode_on_raw_llama(tmp_path: Path) -> None:
+    config = tmp_path / "tiny.toml"
+    config.write_text(textwrap.dedent("""
+        tasks = ["visual_manipulation"]
+        episodes = 2
+        conditions = ["zero_shot"]  # no example: the shortest prompt
+        max_tokens = 24
+    """))
+    fast = nlap("bench", "episode", "--config", str(config), "--episodes", "2", "--repeats", "2", "--json")
+    assert fast.returncode == 0, fast.stderr
+    result = json.loads(fast.stdout)
+    assert [(r["task"], r["seed"]) for r in result["rows"]] == [("visual_manipulation", 0), ("visual_manipulation", 1)]
+    first, second = result["rows"]
+    assert first["evaluated"] == first["prompt_tokens"] and second["evaluated"] < second["prompt_tokens"]
+    assert all(r["raw_s"] > 0 and r["wall_s"] >= r["llm_s"] > 0 for r in result["rows"])
+    assert len(result["wall_over_raw_per_pass"]) == 2 and result["median"]["wall_over_raw"] > 0
+    step = nlap("bench", "episode", "--config", str(config), "--episodes", "1", "--repeats", "1", "--no-fast-forward",
+                "--json")
+    assert step.returncode == 0, step.stderr
+    assert json.loads(step.stdout)["forced_tokens"] == 0 and result["forced_tokens"] > 0
+
+
+def test_bench_all_writes_machine_commands_and_tables(tmp_path: Path) -> None:
+    out = tmp_path / "B.md"
+    done = nlap("bench", "all", "--only", "sim", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    text = out.read_text()
+    assert "| nproc | " in text and "| CPU | " in text
+    assert "## `nlap bench sim`" in text and "| build + both renders |" in text
+    bad = nlap("bench", "all", "--only", "nope")
+    assert bad.returncode == 2 and "unknown benchmark nope" in bad.stderr
+
+
+def test_markdown_table_escapes_pipes() -> None:
+    assert markdown_table("T", ["a", "b"], [["x|y", None]]).splitlines() == ["**T**", "", "| a | b |", "|---|---|",
+                                                                             "| x\\|y |  |"]
