@@ -8,8 +8,8 @@ MODEL  ?= smollm2-135m-instruct-q4_1
 # wheel, so only the first install on a machine pays for it.
 export CMAKE_ARGS ?= $(shell sh scripts/llama-cmake-args)
 PIP    := $(BIN)/python -m pip --disable-pip-version-check
-# The benchmarks `make bench` runs, in order (each is `nlap bench NAME`).
-BENCHES ?= sim backends fuzz
+# The benchmarks `make bench` runs (`nlap bench all --only NAME` for each; empty: all of them).
+BENCHES ?= sim backends episode reuse fuzz
 
 .PHONY: help test reproduce-small reproduce lint bench golden clean-venv
 
@@ -17,7 +17,7 @@ help:
 	@echo "make reproduce-small  set up, fetch the default model, run the small reproduction"
 	@echo "make test             set up the dev environment and run the tests"
 	@echo "make lint             ruff + mypy"
-	@echo "make bench            run every benchmark"
+	@echo "make bench            run every benchmark and write BENCHMARKS.md"
 	@echo "make golden           regenerate fixtures/descriptions (review the diff)"
 
 $(BIN)/python:
@@ -54,9 +54,11 @@ lint: $(VENV)/.stamp-dev
 	$(BIN)/ruff check nlap_local tests
 	$(BIN)/mypy
 
+# Every benchmark, one after another, into BENCHMARKS.md (tables, exact commands, the machine); ~25 min.
 bench: $(VENV)/.stamp-dev
-	@if [ -z "$(BENCHES)" ]; then echo "No benchmarks are registered yet."; fi
-	@for b in $(BENCHES); do $(BIN)/nlap bench $$b || exit 1; done
+	$(BIN)/nlap models pull $(MODEL)
+	$(BIN)/nlap models pull qwen2.5-coder-0.5b-instruct-q4_k_m
+	$(BIN)/nlap bench all --out BENCHMARKS.md $(foreach b,$(BENCHES),--only $(b))
 
 # The describers' golden files: regenerate after a deliberate change, then review `git diff fixtures/`.
 golden: $(VENV)/.stamp-dev
