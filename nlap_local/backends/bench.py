@@ -55,7 +55,8 @@ def _run(backend: Any, scene: str, constraint: OutputConstraint | None, tokens: 
 
 
 def measure(model_id: str, backend_name: str, tokens: int, repeats: int) -> dict[str, Any]:
-    """Load, warm up, then time free and constrained generation and a prefix-reusing request."""
+    """Load, warm up, then time free and constrained generation (with fast-forward where the backend has
+    it, and one step per token) and a prefix-reusing request."""
     from nlap_local.backends.factory import load_backend
 
     start = time.perf_counter()
@@ -65,6 +66,12 @@ def measure(model_id: str, backend_name: str, tokens: int, repeats: int) -> dict
     _run(backend, SCENES[0], constraint, 8, fresh=True)  # builds the llguidance tokenizer and grammar
     free = [_run(backend, SCENES[0], None, tokens, fresh=True) for _ in range(repeats)]
     constrained = [_run(backend, SCENES[0], constraint, tokens, fresh=True) for _ in range(repeats)]
+    stepwise = None
+    if getattr(backend, "fast_forward", False):  # the grammar's masking cost alone: one step per token
+        backend.fast_forward = False
+        runs = [_run(backend, SCENES[0], constraint, tokens, fresh=True) for _ in range(repeats)]
+        backend.fast_forward = True
+        stepwise = statistics.median(c.decode_tokens_per_second for c in runs)
     reuse = _run(backend, SCENES[1], None, 8, fresh=False)  # same system prompt and example as before
     free_decode = statistics.median(c.decode_tokens_per_second for c in free)
     cons_decode = statistics.median(c.decode_tokens_per_second for c in constrained)
@@ -76,6 +83,8 @@ def measure(model_id: str, backend_name: str, tokens: int, repeats: int) -> dict
         "decode_free_tok_s": round(free_decode, 1),
         "decode_constrained_tok_s": round(cons_decode, 1),
         "constrained_ratio": round(cons_decode / free_decode, 3) if free_decode else None,
+        "decode_constrained_stepwise_tok_s": round(stepwise, 1) if stepwise else None,
+        "stepwise_ratio": round(stepwise / free_decode, 3) if stepwise and free_decode else None,
         "free_tokens": free[0].completion_tokens, "constrained_tokens": constrained[0].completion_tokens,
         "constrained_valid": all(c.validation_error is None for c in constrained if c.finish_reason == "stop"),
         "reuse_prompt_tokens": reuse.prompt_tokens, "reuse_saved_tokens": reuse.prompt_tokens_reused,

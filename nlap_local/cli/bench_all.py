@@ -43,9 +43,9 @@ def bench_all(only: tuple[str, ...], out: Path) -> None:
         raise click.BadParameter(f"unknown benchmark {', '.join(unknown)}; choose from {', '.join(sorted(names))}",
                                  param_hint="--only")
     plan = [(name, args) for name, args in PLAN if not only or name in only]
-    sections: list[str] = []
+    kept = _sections(out) if only and out.is_file() else {}
+    sections: dict[str, str] = {}
     failed = 0
-    started = time.perf_counter()
     for i, (name, args) in enumerate(plan, start=1):
         command = ["nlap", "bench", name, *args]
         note(f"bench all: [{i}/{len(plan)}] {shlex.join(command)}")
@@ -57,20 +57,35 @@ def bench_all(only: tuple[str, ...], out: Path) -> None:
             f"Failed with exit code {done.returncode}; its messages are on the terminal that ran it.\n\n"
             + done.stdout.strip())
         failed += done.returncode != 0
-        sections.append(f"## `{shlex.join(command)}`\n\n{body}\n\n_{seconds:.0f} s._\n")
-        out.write_text(_document(sections, time.perf_counter() - started), encoding="utf-8")
+        sections[shlex.join(command)] = f"## `{shlex.join(command)}`\n\n{body}\n\n_{seconds:.0f} s._\n"
+        out.write_text(_document(_in_plan_order({**kept, **sections})), encoding="utf-8")
     note(f"bench all: wrote {out} ({len(plan) - failed} of {len(plan)} benchmarks succeeded)")
     if failed:
         raise SystemExit(1)
 
 
-def _document(sections: list[str], seconds: float) -> str:
+def _sections(path: Path) -> dict[str, str]:
+    """The benchmark sections of an earlier file, by command (an `--only` run replaces just its own)."""
+    found: dict[str, str] = {}
+    for chunk in path.read_text(encoding="utf-8").split("\n## `")[1:]:
+        command = chunk.split("`", 1)[0]
+        found[command] = "## `" + chunk.rstrip("\n") + "\n"
+    return found
+
+
+def _in_plan_order(sections: dict[str, str]) -> list[str]:
+    order = [shlex.join(["nlap", "bench", name, *args]) for name, args in PLAN]
+    return [sections[c] for c in sorted(sections, key=lambda c: order.index(c) if c in order else len(order))]
+
+
+def _document(sections: list[str]) -> str:
     header = ["# Benchmarks", "",
               "Written by `make bench` (`nlap bench all`); every number is measured on the machine below, with",
               "nothing else running. Re-run any section with its command. Timings on shared machines are noisy:",
               "each benchmark reports medians over repetitions.", "", "| machine | |", "|---|---|"]
     header += [f"| {key} | {value} |" for key, value in _machine().items()]
-    header += ["", f"Total: {seconds / 60:.1f} min.", ""]
+    header += ["", "Each section ends with the seconds it took; `nlap bench all --only NAME` reruns one benchmark and",
+               "keeps the other sections (the machine table is rewritten).", ""]
     return "\n".join(header) + "\n" + "\n".join(sections)
 
 

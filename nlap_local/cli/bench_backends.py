@@ -23,6 +23,10 @@ LOCAL = ("llama_cpp", "transformers")
 def backends(models: tuple[str, ...], backends: tuple[str, ...], tokens: int, repeats: int, as_json: bool) -> None:
     """Benchmark the local backends, one process per model and backend, one after another.
 
+    Constrained decoding is timed as the backend runs it (llama.cpp: tokens the grammar forces are
+    decoded as one batch, so it can beat free decoding) and, where fast-forward exists, one step per
+    token: that ratio is the cost of the grammar masks alone.
+
     Run it alone on the machine (under the shared lock): a second inference process halves both.
     """
     from nlap_local.backends import fetch
@@ -45,9 +49,10 @@ def backends(models: tuple[str, ...], backends: tuple[str, ...], tokens: int, re
     if as_json:
         emit_json({"tokens": tokens, "repeats": repeats, "results": rows})
         return
-    columns = ["model", "backend", "prefill tok/s", "decode free", "decode constrained", "ratio",
-               "prefix saved", "peak RSS MB", "load s"]
-    table = [[r["model"], r["backend"], *(["error: " + r["error"]] + [""] * 6 if "error" in r else [
+    columns = ["model", "backend", "prefill tok/s", "decode free", "constrained", "ratio", "constrained, step by step",
+               "ratio", "prefix saved", "peak RSS MB", "load s"]
+    table = [[r["model"], r["backend"], *(["error: " + r["error"]] + [""] * 8 if "error" in r else [
         r["prefill_tok_s"], r["decode_free_tok_s"], r["decode_constrained_tok_s"], r["constrained_ratio"],
+        r["decode_constrained_stepwise_tok_s"], r["stepwise_ratio"],
         f'{r["reuse_saved_tokens"]}/{r["reuse_prompt_tokens"]}', r["peak_rss_mb"], r["load_s"]])] for r in rows]
     emit_table(f"Backends ({tokens} tokens, median of {repeats})", columns, table)

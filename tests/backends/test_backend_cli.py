@@ -42,3 +42,17 @@ def test_a_bad_schema_file_is_a_one_paragraph_error(tmp_path: Path) -> None:
     assert done.returncode == 2
     assert done.stderr.startswith("error: ") and "not a valid JSON Schema" in done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_bench_backends_times_free_constrained_and_step_by_step_decoding() -> None:
+    require_module("llama_cpp")
+    entry = require_default_model()
+    done = nlap("bench", "backends", "--model", entry.id, "--backend", "llama_cpp", "--tokens", "24", "--repeats", "1",
+                "--json")
+    assert done.returncode == 0, done.stderr
+    (row,) = json.loads(done.stdout)["results"]
+    assert "error" not in row, row
+    assert row["constrained_valid"] and row["constrained_tokens"] > 1
+    assert min(row["decode_free_tok_s"], row["decode_constrained_tok_s"], row["decode_constrained_stepwise_tok_s"]) > 0
+    assert row["stepwise_ratio"] == round(row["decode_constrained_stepwise_tok_s"] / row["decode_free_tok_s"], 3)
+    assert 0 < row["reuse_saved_tokens"] < row["reuse_prompt_tokens"]

@@ -96,11 +96,14 @@ def test_bench_episode_replays_each_episode_on_raw_llama(tmp_path: Path) -> None
 
 def test_bench_all_writes_machine_commands_and_tables(tmp_path: Path) -> None:
     out = tmp_path / "B.md"
+    out.write_text("# Benchmarks\n\n## `nlap bench fuzz`\n\nan earlier fuzz table\n\n## `nlap bench sim`\n\nstale\n")
     done = nlap("bench", "all", "--only", "sim", "--out", str(out))
     assert done.returncode == 0, done.stderr
     text = out.read_text()
     assert "| nproc | " in text and "| CPU | " in text
-    assert "## `nlap bench sim`" in text and "| build + both renders |" in text
+    assert "## `nlap bench sim`" in text and "| build + both renders |" in text and "stale" not in text
+    # --only replaces its own section and keeps the others, in `make bench` order
+    assert "an earlier fuzz table" in text and text.index("bench sim`") < text.index("bench fuzz`")
     bad = nlap("bench", "all", "--only", "nope")
     assert bad.returncode == 2 and "unknown benchmark nope" in bad.stderr
 
