@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from nlap_local.backends.bench import plan_schema
 
 from .backend_helpers import require_default_model, require_module
@@ -54,5 +56,7 @@ def test_bench_backends_times_free_constrained_and_step_by_step_decoding() -> No
     assert "error" not in row, row
     assert row["constrained_valid"] and row["constrained_tokens"] > 1
     assert min(row["decode_free_tok_s"], row["decode_constrained_tok_s"], row["decode_constrained_stepwise_tok_s"]) > 0
-    assert row["stepwise_ratio"] == round(row["decode_constrained_stepwise_tok_s"] / row["decode_free_tok_s"], 3)
+    # the ratio is of the unrounded speeds
+    expected = row["decode_constrained_stepwise_tok_s"] / row["decode_free_tok_s"]
+    assert row["stepwise_ratio"] == pytest.approx(expected, abs=0.005)
     assert 0 < row["reuse_saved_tokens"] < row["reuse_prompt_tokens"]
