@@ -14,7 +14,8 @@ from nlap_local.backends.decode_loop import StepResult, TextCollector, finish_co
 from nlap_local.backends.errors import BackendError
 from nlap_local.backends.guidance import MaskerCache, TokenMasker, require_llguidance
 from nlap_local.backends.options import LocalOptions
-from nlap_local.backends.protocol import Completion, GenerationRequest, Sampling, common_prefix_length
+from nlap_local.backends.protocol import Completion, GenerationRequest, common_prefix_length
+from nlap_local.backends.sampling import TokenPicker
 from nlap_local.core.errors import MissingExtraError
 
 
@@ -114,7 +115,7 @@ class TransformersBackend:
         prompt = self.tokenize_prompt(request)
         processor = GuidanceLogitsProcessor(masker, len(prompt)) if masker else None
         collector = TextCollector(lambda ids: self._tokenizer.decode(ids).encode("utf-8"), request, masker)
-        generator = torch.Generator().manual_seed(request.sampling.seed)
+        picker = TokenPicker(request.sampling)
         start = time.perf_counter()
         with torch.inference_mode():
             reused, logits = self._prefill(prompt)
@@ -122,7 +123,7 @@ class TransformersBackend:
             while True:
                 if processor is not None:
                     logits = processor(None, logits[None, :])[0]
-                token = _pick(torch, logits, request.sampling, generator)
+                token = picker.pick(logits.numpy(), None)
                 if collector.step(token, token in self._eos) is not StepResult.CONTINUE:
                     break
                 logits = self._forward([token])
@@ -156,19 +157,3 @@ class TransformersBackend:
     def close(self) -> None:
         """Drop the model."""
         self._cache = self._model = None
-
-
-def _pick(torch: Any, logits: Any, sampling: Sampling, generator: Any) -> int:
-    """Greedy at temperature 0; otherwise temperature, top-k and top-p, then a seeded draw."""
-    if sampling.temperature == 0:
-        return int(torch.argmax(logits))
-    scores = logits / sampling.temperature
-    if sampling.top_k > 0:
-        kth = torch.topk(scores, min(sampling.top_k, scores.shape[0])).values[-1]
-        scores = scores.masked_fill(scores < kth, float("-inf"))
-    probs = torch.softmax(scores, dim=-1)
-    if sampling.top_p < 1.0:
-        sorted_probs, order = torch.sort(probs, descending=True)
-        keep = torch.cumsum(sorted_probs, 0) - sorted_probs < sampling.top_p
-        probs = torch.zeros_like(probs).scatter(0, order[keep], sorted_probs[keep])
-    return int(torch.multinomial(probs / probs.sum(), 1, generator=generator))

@@ -55,8 +55,7 @@ class LlamaCppBackend:
         self._held: list[int] = []  # the tokens in llama.cpp's KV state (sequence 0), in order
         self.fast_forward = options.fast_forward
         self.n_vocab = int(self._llm.n_vocab())
-        bos, eos = self._token_text(self._llm.token_bos()), self._token_text(self._llm.token_eos())
-        self.chat_format: ChatFormat = chat_format_for(entry, path, bos, eos, options.chat_template)
+        self.chat_format: ChatFormat = _chat_format(self._llm, entry, path, options.chat_template)
         self._lltokenizer: Any = None  # built on first constrained request (~0.3-1 s), then kept
         self._maskers = MaskerCache(self._build_masker)
 
@@ -66,11 +65,6 @@ class LlamaCppBackend:
         from nlap_local.backends.fetch import require_cached
 
         return cls(entry, require_cached(entry), options)
-
-    def _token_text(self, token: int) -> str:
-        if token < 0:
-            return ""
-        return self._llm.detokenize([token], special=True).decode("utf-8", errors="replace")
 
     def _build_masker(self, constraint: OutputConstraint) -> TokenMasker:
         if self._lltokenizer is None:
@@ -85,8 +79,7 @@ class LlamaCppBackend:
 
     def tokenize_prompt(self, request: GenerationRequest) -> list[int]:
         """The prompt tokens. The template renders BOS itself where the model wants one, so none is added."""
-        text = self.chat_format.render(request.messages)
-        return list(self._llm.tokenize(text.encode("utf-8"), add_bos=False, special=True))
+        return _prompt_tokens(self._llm, self.chat_format, request)
 
     def generate(self, request: GenerationRequest) -> Completion:
         """Greedy (or seeded) decoding, masked by llguidance when the request has a constraint.
@@ -179,9 +172,7 @@ class LlamaTokenizer:
     def __init__(self, entry: ModelEntry, path: Path, chat_template: str | None = None) -> None:
         llama_cpp = _require_llama()
         self._llm = llama_cpp.Llama(str(path), vocab_only=True, verbose=False)
-        text = lambda token: self._llm.detokenize([token], special=True).decode("utf-8", errors="replace")  # noqa: E731
-        self.chat_format = chat_format_for(entry, path, text(self._llm.token_bos()), text(self._llm.token_eos()),
-                                           chat_template)
+        self.chat_format = _chat_format(self._llm, entry, path, chat_template)
 
     @classmethod
     def from_entry(cls, entry: ModelEntry) -> LlamaTokenizer:
@@ -191,8 +182,19 @@ class LlamaTokenizer:
 
     def tokenize_prompt(self, request: GenerationRequest) -> list[int]:
         """The same tokens LlamaCppBackend.tokenize_prompt gives."""
-        text = self.chat_format.render(request.messages)
-        return list(self._llm.tokenize(text.encode("utf-8"), add_bos=False, special=True))
+        return _prompt_tokens(self._llm, self.chat_format, request)
 
     def close(self) -> None:
         self._llm.close()
+
+
+def _chat_format(llm: Any, entry: ModelEntry, path: Path, override: str | None) -> ChatFormat:
+    def text(token: int) -> str:
+        return "" if token < 0 else llm.detokenize([token], special=True).decode("utf-8", errors="replace")
+
+    return chat_format_for(entry, path, text(llm.token_bos()), text(llm.token_eos()), override)
+
+
+def _prompt_tokens(llm: Any, chat_format: ChatFormat, request: GenerationRequest) -> list[int]:
+    text = chat_format.render(request.messages)
+    return list(llm.tokenize(text.encode("utf-8"), add_bos=False, special=True))

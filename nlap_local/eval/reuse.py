@@ -6,6 +6,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
+from nlap_local.backends.protocol import common_prefix_length
 from nlap_local.eval.sweep import Cell, SweepConfig, cells
 
 
@@ -21,22 +22,13 @@ class ReuseCount:
         return self.evaluated / self.total if self.total else 0.0
 
 
-def common_prefix(a: Sequence[int], b: Sequence[int]) -> int:
-    n = 0
-    for x, y in zip(a, b, strict=False):
-        if x != y:
-            break
-        n += 1
-    return n
-
-
 def in_order(prompts: Sequence[Sequence[int]]) -> ReuseCount:
     """What a backend that keeps its last prompt's KV state evaluates: all but the prefix shared with the
     previous prompt (and always the last token, as LlamaCppBackend does). The previous completion's tokens
     never match a next prompt (it ends in an end-of-turn token), so prompts alone decide."""
     evaluated, previous = 0, ()  # type: tuple[int, Sequence[int]]
     for prompt in prompts:
-        evaluated += len(prompt) - min(common_prefix(previous, prompt), len(prompt) - 1)
+        evaluated += len(prompt) - min(common_prefix_length(previous, prompt), len(prompt) - 1)
         previous = prompt
     return ReuseCount(sum(len(p) for p in prompts), evaluated)
 
@@ -45,7 +37,7 @@ def floor(prompts: Sequence[Sequence[int]]) -> ReuseCount:
     """The fewest tokens any prefix cache could evaluate: the node count of the prompts' token trie (in
     sorted order, each prompt adds what it does not share with its sorted predecessor)."""
     ordered = sorted(tuple(p) for p in prompts)
-    nodes = sum(len(p) - common_prefix(q, p) for q, p in zip([(), *ordered[:-1]], ordered, strict=True))
+    nodes = sum(len(p) - common_prefix_length(q, p) for q, p in zip([(), *ordered[:-1]], ordered, strict=True))
     return ReuseCount(sum(len(p) for p in prompts), nodes)
 
 

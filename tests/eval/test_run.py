@@ -12,8 +12,8 @@ import textwrap
 import time
 from pathlib import Path
 
+from nlap_local.backends.protocol import common_prefix_length
 from nlap_local.backends.scripted import ScriptedBackend
-from nlap_local.eval.reuse import common_prefix
 from nlap_local.eval.run import run_sweep, store_for
 from nlap_local.eval.store import cell_key
 from nlap_local.eval.sweep import SweepConfig, cells, validate
@@ -71,7 +71,7 @@ def test_model_episodes_run_grouped_by_shared_example_then_condition(tmp_path: P
     run_sweep(config, tmp_path, progress=False, factory=factory)
     assert len(backends) == 1  # the model is loaded once for the whole sweep
     users = [r.messages[-1].content for r in backends[0].requests]
-    shared = [common_prefix(a, b) for a, b in itertools.pairwise(users)]
+    shared = [common_prefix_length(a, b) for a, b in itertools.pairwise(users)]
     example = users[0].index("\nINPUT\n")  # the example block ends where the episode begins
     # within a task and condition, and across tasks of one example, the whole example block is shared
     assert all(n > example for n in shared[:3])
