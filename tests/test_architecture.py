@@ -1,4 +1,4 @@
-"""Architecture guard: light imports stay light, and imports follow the layer arrows of ARCHITECTURE.md."""
+"""Architecture guard: light imports stay light, imports follow the layer arrows of ARCHITECTURE.md, no cycles."""
 
 from __future__ import annotations
 
@@ -108,3 +108,95 @@ def test_every_cli_module_is_light() -> None:
     """`nlap --help` must not pay for PyBullet or a model runtime: heavy imports belong inside commands."""
     names = [f"nlap_local.cli.{p.stem}" for p in (PACKAGE / "cli").glob("*.py") if p.stem != "__init__"]
     assert heavy_modules_after_importing(names) == []
+
+
+def module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def import_graph(paths: list[Path], root: Path = PACKAGE.parent) -> dict[str, set[str]]:
+    """Module -> the package modules it imports: at the top, inside functions and under TYPE_CHECKING alike
+    (a `from package import name` counts for the package and, where it is a module, for package.name)."""
+    names = {module_name(p, root): p for p in paths}
+    graph: dict[str, set[str]] = {}
+    for name, path in names.items():
+        targets: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.Import):
+                targets |= {alias.name for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                targets |= {node.module, *(f"{node.module}.{alias.name}" for alias in node.names)}
+        graph[name] = {t for t in targets if t in names and t != name}
+    return graph
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected groups of more than one module (Tarjan's algorithm, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    cycles: list[list[str]] = []
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(graph[child]))))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                group = []
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    group.append(member)
+                    if member == node:
+                        break
+                if len(group) > 1:
+                    cycles.append(sorted(group))
+    return cycles
+
+
+def test_no_module_imports_form_a_cycle() -> None:
+    cycles = import_cycles(import_graph(modules()))
+    assert cycles == [], "modules that import each other (directly or around a loop): " + "; ".join(
+        " <-> ".join(group) for group in cycles)
+
+
+def test_cycle_guard_catches_a_cycle(tmp_path: Path) -> None:
+    pkg = tmp_path / "nlap_local"
+    (pkg / "sim").mkdir(parents=True)
+    (pkg / "sim" / "__init__.py").write_text("")
+    (pkg / "sim" / "a.py").write_text("from nlap_local.sim.b import f\n")
+    (pkg / "sim" / "b.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from nlap_local.sim import c\n")
+    (pkg / "sim" / "c.py").write_text("def g():\n    import nlap_local.sim.a\n")
+    graph = import_graph(sorted(pkg.rglob("*.py")), root=tmp_path)
+    assert import_cycles(graph) == [["nlap_local.sim.a", "nlap_local.sim.b", "nlap_local.sim.c"]]
+
+
+def test_pybullet_is_imported_only_through_sim_bullet() -> None:
+    """Its C module prints a build-time banner on import; `nlap_local.sim.bullet` keeps it off the terminal."""
+    direct = []
+    for path in modules():
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module] if isinstance(node, ast.ImportFrom) and node.module else [])
+            if any(n.split(".")[0] == "pybullet" for n in names):
+                direct.append(str(path.relative_to(PACKAGE.parent)))
+    assert set(direct) == {"nlap_local/sim/bullet.py"}

@@ -7,9 +7,10 @@ from pathlib import Path
 from typing import Any
 
 from nlap_local.eval.aggregate import Column, Results, aggregate
-from nlap_local.eval.report import Table, percent
+from nlap_local.eval.report import percent
 from nlap_local.eval.stats import newcombe_difference
 from nlap_local.eval.store import cell_key
+from nlap_local.eval.table import Table
 
 
 def merged_records(run_dirs: Sequence[Path]) -> list[dict[str, Any]]:

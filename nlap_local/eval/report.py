@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,30 +18,12 @@ from nlap_local.eval.paper import (
     PaperRow,
 )
 from nlap_local.eval.sweep import BASELINES
+from nlap_local.eval.table import Table
 
 PLACEMENT_LEVEL, NOVEL_LEVEL = "L1", "L4"
 CSV_FIELDS = ("task", "level", "model", "condition", "describer", "episodes", "successes", "success_rate",
               "ci_low", "ci_high", "invalid_outputs", "invalid_rate", "mean_prompt_tokens",
               "mean_completion_tokens", "tokens_per_second", "seconds_per_episode", "failure_reasons")
-
-
-@dataclass(frozen=True)
-class Table:
-    """A titled table: header and rows of strings (rendered as Markdown, printed by the CLI)."""
-
-    title: str
-    header: tuple[str, ...]
-    rows: tuple[tuple[str, ...], ...]
-    note: str = ""
-
-    def markdown(self) -> str:
-        lines = [f"## {self.title}", "", "| " + " | ".join(self.header) + " |",
-                 "| " + " | ".join("---" for _ in self.header) + " |"]
-        lines += ["| " + " | ".join(row) + " |" for row in self.rows]
-        return "\n".join(lines + (["", self.note] if self.note else []))
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"title": self.title, "header": list(self.header), "rows": [list(r) for r in self.rows]}
 
 
 def load_results(run_dir: Path) -> tuple[Results, list[dict[str, Any]]]:

@@ -12,7 +12,7 @@ import numpy as np
 
 from nlap_local.sim import effectors
 from nlap_local.sim.placement import sample_placement
-from nlap_local.sim.types import Pose
+from nlap_local.sim.types import BodyPose
 from nlap_local.sim.vocab import DRAGGED_SHAPES, NORMAL_TEXTURES, SHAPES
 from nlap_local.sim.world import World, WorldConfig
 
@@ -54,7 +54,7 @@ def _row(name: str, samples: list[float], target: float | None) -> BenchRow:
 
 def _pick_place_once(world: World, rng: np.random.Generator) -> float:
     build_scene(world, rng, ("bowl", "frame", "heart", "ring", "letter A"))
-    block = world.spawn("block", "red", Pose.planar(0.45, 0.0, 0.035))
+    block = world.spawn("block", "red", BodyPose.planar(0.45, 0.0, 0.035))
     world.settle()
     spot = sample_placement(rng, world.occupancy(), SHAPES["block"].nominal_size)
     target = spot.pose.xy if spot else (0.6, 0.3)
@@ -65,7 +65,7 @@ def _pick_place_once(world: World, rng: np.random.Generator) -> float:
 def _push_once(world: World, rng: np.random.Generator) -> float:
     world.reset()
     for k in range(5):
-        world.spawn("small block", "red", Pose.planar(0.35 + 0.02 * k, -0.1 + 0.04 * k, 0.015))
+        world.spawn("small block", "red", BodyPose.planar(0.35 + 0.02 * k, -0.1 + 0.04 * k, 0.015))
     world.settle()
     return _timed(lambda: effectors.push(world, (0.32, 0.0), (0.62, 0.1)))
 
@@ -77,7 +77,7 @@ def run(reps: int = 20, seed: int = 0) -> tuple[list[BenchRow], float]:
     build, render, total, pick, sweep = [], [], [], [], []
     with World() as world, World(WorldConfig(end_effector="spatula")) as spatula_world:
         for shape in DRAGGED_SHAPES:  # warm the geometry, mesh and texture caches once
-            world.spawn(shape, "red", Pose.planar(0.5, 0.0, 0.1))
+            world.spawn(shape, "red", BodyPose.planar(0.5, 0.0, 0.1))
         for k in range(reps + 1):
             b = _timed(lambda: build_scene(world, rng))
             r = _timed(lambda: world.render_views())

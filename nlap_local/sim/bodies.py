@@ -9,10 +9,10 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-import pybullet as pb
-
 from nlap_local.core.paths import cache_writes, nlap_home
+from nlap_local.sim.bullet import pb
 from nlap_local.sim.geometry import Geometry
+from nlap_local.sim.spatula import BLADE_HALF, SPATULA_MASS, SPATULA_PARK
 
 MESH_VERSION = "v1"
 
@@ -86,3 +86,14 @@ def set_dynamics(client: int, body: int, *, friction: float, inertia_scale: floa
     inertia = [v * inertia_scale for v in info[2]]
     pb.changeDynamics(body, -1, lateralFriction=friction, rollingFriction=1e-4, localInertiaDiagonal=inertia,
                       physicsClientId=client)
+
+
+def create_spatula(client: int) -> int:
+    """The spatula blade: a heavy free box with an invisible visual, parked out of every camera's view."""
+    collision = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=BLADE_HALF, physicsClientId=client)
+    visual = pb.createVisualShape(pb.GEOM_BOX, halfExtents=BLADE_HALF, rgbaColor=(0, 0, 0, 0), physicsClientId=client)
+    body = pb.createMultiBody(SPATULA_MASS, collision, visual, basePosition=SPATULA_PARK, physicsClientId=client)
+    pb.changeDynamics(body, -1, lateralFriction=0.5, physicsClientId=client)
+    # A world-fixed constraint holds the blade against gravity; pushes move its pivot along the path.
+    pb.createConstraint(body, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), (0, 0, 0), SPATULA_PARK, physicsClientId=client)
+    return body

@@ -8,27 +8,30 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pybullet as pb
 
-from nlap_local.sim.types import Escape, Pose, SimError, yaw_quaternion
+from nlap_local.sim.bullet import pb
+from nlap_local.sim.spatula import (
+    BLADE_CLEARANCE,
+    BLADE_HALF,
+    FREE_SPEED,
+    PUSH_END_OFFSET,
+    PUSH_HEIGHT,
+    PUSH_REST_HEIGHT,
+    PUSH_SPEED,
+    PUSH_START_OFFSET,
+    SPATULA_PARK,
+)
+from nlap_local.sim.types import BodyPose, Escape, SimError, yaw_quaternion
 from nlap_local.sim.vocab import ACTION_HIGH, ACTION_LOW
 
 if TYPE_CHECKING:
     from nlap_local.sim.world import Observer, World
 
 PICK_HEIGHT = 0.32  # spec 1.6
-PUSH_REST_HEIGHT, PUSH_HEIGHT = 0.31, 0.005  # spec 1.7
-PUSH_START_OFFSET, PUSH_END_OFFSET = 0.02, 0.05
 CONTACT_DISTANCE = 1e-3  # "touching" for the descent: within 1 mm (the original descends in 1 mm steps)
 MIN_DESCENT_STEP = 1e-3
 MAX_DESCENT_ITERATIONS = 400  # 0.32 m in 1 mm steps, plus slack
 DROP_TOLERANCE = 0.02  # a placed object that slides further than this after release counts as dropped
-BLADE_HALF = (0.0025, 0.025, 0.055)  # spec 1.5: 0.005 along the push, 0.05 across, 0.11 tall
-BLADE_CLEARANCE = 0.003  # blade bottom sits 3 mm below the tool tip height, i.e. 3 mm above the table
-PUSH_SPEED = 0.001  # metres per physics step while pushing (~0.24 m/s, like the arm's slow speed)
-FREE_SPEED = 0.005  # metres per physics step for the spatula's vertical moves in free air
-SPATULA_PARK = (0.0, 0.0, 1.5)
-SPATULA_MASS = 10.0  # heavy, so pushed objects barely slow the blade between position resets
 
 
 @dataclass(frozen=True)
@@ -101,7 +104,7 @@ def _clearance(world: World, held: int, others: Sequence[int], reach: float) -> 
 
 
 def _descend(world: World, held: int, tip_xy: Sequence[float], tip_yaw: float,
-             rel: tuple[Sequence[float], Sequence[float]]) -> Pose:
+             rel: tuple[Sequence[float], Sequence[float]]) -> BodyPose:
     """Lower the held object from the carry height until it touches anything; returns its pose there.
 
     Conservative advancement: a pure translation by less than the current clearance cannot collide, so
@@ -112,7 +115,7 @@ def _descend(world: World, held: int, tip_xy: Sequence[float], tip_yaw: float,
     pose = None
     for _ in range(MAX_DESCENT_ITERATIONS):
         pos, orn = pb.multiplyTransforms((tip_xy[0], tip_xy[1], z), yaw_quaternion(tip_yaw), rel[0], rel[1])
-        pose = Pose((pos[0], pos[1], pos[2]), (orn[0], orn[1], orn[2], orn[3]))
+        pose = BodyPose((pos[0], pos[1], pos[2]), (orn[0], orn[1], orn[2], orn[3]))
         world.set_pose(held, pose)
         if others is None:
             others = _candidates(world, held)
@@ -156,17 +159,6 @@ def pick_and_place(world: World, pick: Sequence[float], place: Sequence[float], 
 
 
 # -- spatula -------------------------------------------------------------------------------------------
-def create_spatula(client: int) -> int:
-    """The spatula blade: a heavy free box with an invisible visual, parked out of every camera's view."""
-    collision = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=BLADE_HALF, physicsClientId=client)
-    visual = pb.createVisualShape(pb.GEOM_BOX, halfExtents=BLADE_HALF, rgbaColor=(0, 0, 0, 0), physicsClientId=client)
-    body = pb.createMultiBody(SPATULA_MASS, collision, visual, basePosition=SPATULA_PARK, physicsClientId=client)
-    pb.changeDynamics(body, -1, lateralFriction=0.5, physicsClientId=client)
-    # A world-fixed constraint holds the blade against gravity; pushes move its pivot along the path.
-    pb.createConstraint(body, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), (0, 0, 0), SPATULA_PARK, physicsClientId=client)
-    return body
-
-
 def _move_blade(client: int, blade: int, point: Sequence[float] | np.ndarray, orn: Sequence[float],
                 velocity: Sequence[float] | np.ndarray) -> None:
     cid = pb.getConstraintUniqueId(0, physicsClientId=client)

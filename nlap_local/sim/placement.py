@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from nlap_local.sim.types import Pose
+from nlap_local.sim.types import BodyPose
 from nlap_local.sim.vocab import HEIGHTMAP_PIXEL, WORKSPACE_HIGH, WORKSPACE_LOW
 
 ROWS = round((WORKSPACE_HIGH[1] - WORKSPACE_LOW[1]) / HEIGHTMAP_PIXEL)  # 320, indexed by y
@@ -69,7 +69,7 @@ def free_centres(occupied: np.ndarray, size: Sequence[float]) -> np.ndarray:
 class Placement:
     """A sampled pose plus the cell it came from."""
 
-    pose: Pose
+    pose: BodyPose
     cell: tuple[int, int]
 
 
@@ -81,7 +81,7 @@ def sample_placement(rng: np.random.Generator, occupied: np.ndarray, size: Seque
     row, col = (int(v) for v in cells[rng.integers(len(cells))])
     x, y = pixel_to_xy(row, col)
     yaw = float(rng.uniform(0.0, 2 * math.pi))
-    return Placement(Pose.planar(float(x), float(y), size[2] / 2, yaw), (row, col))
+    return Placement(BodyPose.planar(float(x), float(y), size[2] / 2, yaw), (row, col))
 
 
 def hollow_conflict(pos1: Sequence[float], size1: Sequence[float], pos2: Sequence[float],

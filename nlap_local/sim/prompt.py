@@ -8,10 +8,10 @@ from dataclasses import dataclass
 from types import TracebackType
 
 from nlap_local.sim.camera import VIEWS
-from nlap_local.sim.types import CameraImage, ObjectSpawn, Pose
+from nlap_local.sim.types import BodyPose, CameraImage, ObjectSpawn
 from nlap_local.sim.world import World, WorldConfig
 
-OBJECT_POSE = Pose.planar(0.5, 0.0, 0.0, math.pi / 2)  # spec 2.5: letters then read upright in the top view
+OBJECT_POSE = BodyPose.planar(0.5, 0.0, 0.0, math.pi / 2)  # spec 2.5: letters then read upright in the top view
 _OBJECT_WORLD = WorldConfig(end_effector=None, plane=False, table=False)
 _SCENE_WORLD = WorldConfig(end_effector=None)
 

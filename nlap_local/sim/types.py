@@ -36,14 +36,15 @@ def wrap_angle(angle: float) -> float:
 
 
 @dataclass(frozen=True)
-class Pose:
-    """A body pose: position (m) and orientation quaternion (x, y, z, w), PyBullet conventions."""
+class BodyPose:
+    """A simulator body's pose: position (m) and orientation quaternion (x, y, z, w), PyBullet conventions
+    (what `World.pose` reads; a task's spec uses the planar `tasks.spec.TablePose`)."""
 
     position: tuple[float, float, float]
     orientation: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
 
     @classmethod
-    def planar(cls, x: float, y: float, z: float = 0.0, yaw: float = 0.0) -> Pose:
+    def planar(cls, x: float, y: float, z: float = 0.0, yaw: float = 0.0) -> BodyPose:
         """A pose from table coordinates and a yaw about +z."""
         return cls((float(x), float(y), float(z)), yaw_quaternion(yaw))
 
@@ -74,7 +75,7 @@ class ObjectSpawn:
 
     shape: str
     texture: str
-    pose: Pose
+    pose: BodyPose
     size: tuple[float, float, float] | None = None
     scale: float | tuple[float, float, float] = 1.0
 

@@ -8,18 +8,18 @@ from dataclasses import dataclass
 from types import TracebackType
 
 import numpy as np
-import pybullet as pb
 
 from nlap_local.sim import bodies, placement
+from nlap_local.sim.bullet import pb
 from nlap_local.sim.camera import CAMERAS, VIEWS, CameraModel
 from nlap_local.sim.geometry import Geometry
 from nlap_local.sim.shapes import shape_geometry
 from nlap_local.sim.textures import texture_path
 from nlap_local.sim.types import (
+    BodyPose,
     CameraImage,
     Escape,
     ObjectSpawn,
-    Pose,
     SettleBudgetError,
     SettleReport,
     SimError,
@@ -107,8 +107,6 @@ class World:
             self._add_effector_bodies(cfg.end_effector)
 
     def _add_effector_bodies(self, kind: str) -> None:
-        from nlap_local.sim.effectors import create_spatula
-
         c = self.client
         arm = pb.createMultiBody(0, -1, -1, basePosition=(0, 0, 0), physicsClientId=c)
         if kind == "suction":
@@ -116,7 +114,7 @@ class World:
             tip = pb.createMultiBody(0, -1, -1, basePosition=(0, 0, 0), physicsClientId=c)
             self.robot_ids = (arm, base, tip)
         elif kind == "spatula":
-            self.spatula_id = create_spatula(c)
+            self.spatula_id = bodies.create_spatula(c)
             self.robot_ids = (arm, self.spatula_id)
         else:
             raise SimError(f"Unknown end effector {kind!r}; use 'suction' or 'spatula'.")
@@ -139,7 +137,7 @@ class World:
         self.close()
 
     # -- objects -------------------------------------------------------------------------------------
-    def spawn(self, shape: str, texture: str, pose: Pose, *, size: Sequence[float] | None = None,
+    def spawn(self, shape: str, texture: str, pose: BodyPose, *, size: Sequence[float] | None = None,
               scale: float | Sequence[float] = 1.0, fixed: bool | None = None) -> SimObject:
         """Add a task object. `size` sets boxes', containers' and props' geometry (default: nominal);
         `scale` stretches any shape; `fixed` overrides the spec's fixed/free role."""
@@ -199,11 +197,11 @@ class World:
         return shape_geometry(obj.shape, obj.size, obj.scale)
 
     # -- queries -------------------------------------------------------------------------------------
-    def pose(self, body_id: int) -> Pose:
+    def pose(self, body_id: int) -> BodyPose:
         pos, orn = pb.getBasePositionAndOrientation(body_id, physicsClientId=self.client)
-        return Pose((pos[0], pos[1], pos[2]), (orn[0], orn[1], orn[2], orn[3]))
+        return BodyPose((pos[0], pos[1], pos[2]), (orn[0], orn[1], orn[2], orn[3]))
 
-    def set_pose(self, body_id: int, pose: Pose) -> None:
+    def set_pose(self, body_id: int, pose: BodyPose) -> None:
         """Teleport a body and stop it."""
         pb.resetBasePositionAndOrientation(body_id, pose.position, pose.orientation, physicsClientId=self.client)
         pb.resetBaseVelocity(body_id, (0, 0, 0), (0, 0, 0), physicsClientId=self.client)

@@ -24,9 +24,9 @@ from nlap_local.tasks.spec import (
     EpisodeSpec,
     Goal,
     ObjectSpec,
-    Pose,
     Prompt,
     StepResult,
+    TablePose,
 )
 
 if TYPE_CHECKING:
@@ -67,7 +67,7 @@ class Draw:
         """Placed frames and squares: nothing may spawn on or inside them."""
         return [o for o in self.objects if o.shape in HOLLOW_BASES]
 
-    def add(self, key: str, shape: str, texture: str, *, fixed: bool = False, pose: Pose | None = None,
+    def add(self, key: str, shape: str, texture: str, *, fixed: bool = False, pose: TablePose | None = None,
             avoid: Sequence[ObjectSpec] = (), size: tuple[float, float, float] | None = None,
             scale: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> ObjectSpec:
         """Place an object: at `pose`, or at a random free pose not hollow-conflicting with `avoid`."""
@@ -75,18 +75,18 @@ class Draw:
         if pose is None:
             # spawn just above the resting height (the original drops from the nominal height, spec 9.7)
             p = sample_pose(self.rng, self.occupancy, size, avoid)
-            pose = Pose(p.x, p.y, rest_z(shape, scale) + (0.0 if fixed else SPAWN_GAP), p.yaw)
+            pose = TablePose(p.x, p.y, rest_z(shape, scale) + (0.0 if fixed else SPAWN_GAP), p.yaw)
         obj = ObjectSpec(key, shape, texture, pose, size, fixed, scale)
         self.objects.append(obj)
         self.occupancy.add(obj)
         return obj
 
-    def random_pose(self, size: Sequence[float], avoid: Sequence[ObjectSpec] = ()) -> Pose:
+    def random_pose(self, size: Sequence[float], avoid: Sequence[ObjectSpec] = ()) -> TablePose:
         """A free pose without placing anything there."""
         return sample_pose(self.rng, self.occupancy, size, avoid)
 
 
-def conflicts(pose: Pose, size: tuple[float, float, float], others: Sequence[ObjectSpec]) -> bool:
+def conflicts(pose: TablePose, size: tuple[float, float, float], others: Sequence[ObjectSpec]) -> bool:
     """Hollow-object test of a candidate against a list of objects."""
     return any(hollow_conflict((pose, size), o) for o in others)
 
@@ -169,7 +169,7 @@ class Task:
 
     # -- runtime hooks, called by nlap_local.tasks.episode.Episode ------------------------------------------
 
-    def evaluate(self, state: EpisodeState, poses: Mapping[str, Pose], hit: Sequence[int]) -> StepResult:
+    def evaluate(self, state: EpisodeState, poses: Mapping[str, TablePose], hit: Sequence[int]) -> StepResult:
         """Success/failure after a step whose goal update achieved the goals `hit` (spec 5.0 defaults)."""
         tracker, spec = state.tracker, state.spec
         reason = left_workspace(tracker.pending_objects(), poses)

@@ -3,22 +3,20 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import TracebackType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
-from nlap_local.sim.vocab import SHAPES
+from nlap_local.sim.vocab import ACTION_HIGH, ACTION_LOW, SHAPES
 from nlap_local.tasks.goals import GoalTracker, Point
-from nlap_local.tasks.spec import SWEEP, Action, EpisodeSpec, ObjectSpec, PlanarPose, Pose, StepResult
+from nlap_local.tasks.spec import SWEEP, Action, EpisodeSpec, ObjectSpec, PlanarPose, StepResult, TablePose
 
 if TYPE_CHECKING:
     from nlap_local.sim.prompt import PromptImage
     from nlap_local.sim.types import CameraImage
     from nlap_local.sim.world import World
-    from nlap_local.tasks.base import Task
 
-ACTION_LOW, ACTION_HIGH = (0.25, -0.5), (0.75, 0.5)
 WATCH_EVERY = 10  # physics steps between constraint checks during a push (the original: ~25, spec 9.2)
 
 
@@ -29,7 +27,7 @@ class EpisodeState:
     spec: EpisodeSpec
     tracker: GoalTracker
     step: int = 0
-    previous: dict[str, Pose] = field(default_factory=dict)  # poses before the last action
+    previous: dict[str, TablePose] = field(default_factory=dict)  # poses before the last action
     extra: dict[str, Any] = field(default_factory=dict)  # task scratch: sweep counters, constraint flags
 
 
@@ -43,10 +41,10 @@ class RenderedAsset:
     bodies: dict[int, ObjectSpec]
 
 
-def to_sim(pose: Pose) -> Any:
-    from nlap_local.sim.types import Pose as SimPose
+def to_sim(pose: TablePose) -> Any:
+    from nlap_local.sim.types import BodyPose
 
-    return SimPose.planar(pose.x, pose.y, pose.z, pose.yaw)
+    return BodyPose.planar(pose.x, pose.y, pose.z, pose.yaw)
 
 
 def clip_xy(x: float, y: float) -> tuple[float, float]:
@@ -54,10 +52,21 @@ def clip_xy(x: float, y: float) -> tuple[float, float]:
     return (min(max(x, ACTION_LOW[0]), ACTION_HIGH[0]), min(max(y, ACTION_LOW[1]), ACTION_HIGH[1]))
 
 
+class TaskRules(Protocol):
+    """What an episode asks of its task while it runs (`tasks.base.Task` implements it): the verdict after a
+    step, a check to run while a primitive moves things, and the oracle's next action."""
+
+    def evaluate(self, state: EpisodeState, poses: Mapping[str, TablePose], hit: Sequence[int]) -> StepResult: ...
+
+    def watch(self, episode: Episode) -> Callable[[], None] | None: ...
+
+    def oracle(self, episode: Episode) -> Action | None: ...
+
+
 class Episode:
     """Build with `Episode.build(task, spec)`; then `step(action)`, `oracle_action()`, `poses()`, renders."""
 
-    def __init__(self, task: Task, spec: EpisodeSpec, world: World, bodies: dict[str, int]) -> None:
+    def __init__(self, task: TaskRules, spec: EpisodeSpec, world: World, bodies: dict[str, int]) -> None:
         self.task = task
         self.spec = spec
         self.world = world
@@ -69,7 +78,7 @@ class Episode:
         self.result = self._judge()
 
     @classmethod
-    def build(cls, task: Task, spec: EpisodeSpec) -> Episode:
+    def build(cls, task: TaskRules, spec: EpisodeSpec) -> Episode:
         """A fresh World with the spec's objects spawned in order and settled; success is checked once."""
         from nlap_local.sim.world import World, WorldConfig
 
@@ -87,7 +96,7 @@ class Episode:
             raise
 
     # -- state -------------------------------------------------------------------------------------------
-    def poses(self) -> dict[str, Pose]:
+    def poses(self) -> dict[str, TablePose]:
         """Current pose of every object, by spec key, at its success reference point.
 
         That is the body origin, except for the bowl: its origin is off-centre (spec 9.5) and our bowl is
@@ -99,7 +108,7 @@ class Episode:
             yaw = p.yaw
             vx, vy = self._centre_offset[key]
             c, s = math.cos(yaw), math.sin(yaw)
-            out[key] = Pose(p.position[0] + c * vx - s * vy, p.position[1] + s * vx + c * vy, p.position[2], yaw)
+            out[key] = TablePose(p.position[0] + c * vx - s * vy, p.position[1] + s * vx + c * vy, p.position[2], yaw)
         return out
 
     def scene_objects(self) -> dict[int, ObjectSpec]:

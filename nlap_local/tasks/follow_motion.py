@@ -7,7 +7,7 @@ import math
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.placement import rest_z
 from nlap_local.tasks.prompt import fill, object_image, resting, scene_image
-from nlap_local.tasks.spec import EpisodeSpec, Goal, Pose, Target
+from nlap_local.tasks.spec import EpisodeSpec, Goal, TablePose, Target
 
 RADIUS, CENTER = 0.19, (0.5, 0.0)
 WAYPOINTS = tuple((CENTER[0] + RADIUS * math.cos(math.radians(a)), CENTER[1] + RADIUS * math.sin(math.radians(a)))
@@ -40,11 +40,11 @@ class FollowMotion(Task):
             path.append((path[-1] + (1 if draw.rng.random() < 0.5 else -1)) % 5)
         x, y = WAYPOINTS[path[0]]
         shape, texture = draw.choice(p.dragged_shapes), draw.choice(p.dragged_textures)
-        dragged = draw.add("dragged", shape, texture, pose=Pose(x, y, rest_z(shape), 0.0))
+        dragged = draw.add("dragged", shape, texture, pose=TablePose(x, y, rest_z(shape), 0.0))
         pair = (shape, texture)
         while pair == (shape, texture):
             pair = (draw.choice(p.dragged_shapes), draw.choice(p.dragged_textures))
-        centre = draw.add("distractor", pair[0], pair[1], pose=Pose(*CENTER, rest_z(pair[0]), 0.0))
+        centre = draw.add("distractor", pair[0], pair[1], pose=TablePose(*CENTER, rest_z(pair[0]), 0.0))
         frames = [scene_image(f"frame_{i}", [resting(dragged, x=WAYPOINTS[w][0], y=WAYPOINTS[w][1]), centre])
                   for i, w in enumerate(path)]
         prompt = fill(self.template, {}, [object_image("dragged_obj", dragged), *frames])

@@ -5,7 +5,7 @@ from __future__ import annotations
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.placement import sample_size
 from nlap_local.tasks.prompt import fill, resting, scene_image
-from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, Pose, Target
+from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, TablePose, Target
 
 STACKS = ((0.5, -0.25), (0.5, 0.0), (0.5, 0.25))
 Stacks = tuple[tuple[int, ...], ...]
@@ -51,7 +51,7 @@ class FollowOrder(Task):
         shape = draw.choice(p.dragged_shapes)
         size = sample_size(draw.rng, shape)
         textures = draw.sample(p.dragged_textures, 3)
-        objs = [resting(ObjectSpec(f"object_{i + 1}", shape, textures[i], Pose(x, y), size))
+        objs = [resting(ObjectSpec(f"object_{i + 1}", shape, textures[i], TablePose(x, y), size))
                 for i, (x, y) in enumerate(STACKS)]
         for obj in objs:
             draw.add(obj.key, obj.shape, obj.texture, pose=obj.pose, size=size)

@@ -6,7 +6,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from nlap_local.tasks.spec import Goal, Pose, Target
+from nlap_local.tasks.spec import Goal, TablePose, Target
 
 X_RANGE = (0.25, 0.75)
 Y_RANGE = (-0.5, 0.5)
@@ -21,7 +21,7 @@ class Point:
     yaw: float | None = None
 
 
-def resolve(target: Target, initial: Mapping[str, Pose]) -> Point:
+def resolve(target: Target, initial: Mapping[str, TablePose]) -> Point:
     """Turn a Target into a point, reading `of` from the objects' settled poses after the build."""
     if target.of is None:
         return Point(target.x, target.y, target.yaw)
@@ -38,7 +38,7 @@ def yaw_error(a: float, b: float, symmetry: float | None) -> float:
     return min(d, symmetry - d)
 
 
-def pose_matches(pose: Pose, point: Point, eps: float, rot_eps: float | None, symmetry: float | None) -> bool:
+def pose_matches(pose: TablePose, point: Point, eps: float, rot_eps: float | None, symmetry: float | None) -> bool:
     """Strictly within eps in the plane and, where the point has a yaw, within rot_eps of it."""
     if math.hypot(pose.x - point.x, pose.y - point.y) >= eps:
         return False
@@ -47,7 +47,7 @@ def pose_matches(pose: Pose, point: Point, eps: float, rot_eps: float | None, sy
     return yaw_error(pose.yaw, point.yaw, symmetry) < rot_eps
 
 
-def in_workspace(pose: Pose) -> bool:
+def in_workspace(pose: TablePose) -> bool:
     """Inside the valid 2-D box (spec 1.1)."""
     return X_RANGE[0] <= pose.x <= X_RANGE[1] and Y_RANGE[0] <= pose.y <= Y_RANGE[1]
 
@@ -55,12 +55,12 @@ def in_workspace(pose: Pose) -> bool:
 class GoalTracker:
     """Which goals are achieved; agent goals are tested phase by phase, oracle-only ones all together."""
 
-    def __init__(self, goals: Sequence[Goal], initial: Mapping[str, Pose]) -> None:
+    def __init__(self, goals: Sequence[Goal], initial: Mapping[str, TablePose]) -> None:
         self.goals = tuple(goals)
         self.points = tuple(tuple(resolve(t, initial) for t in g.targets) for g in self.goals)
         self.achieved = [False] * len(self.goals)
 
-    def matches(self, index: int, pose: Pose) -> bool:
+    def matches(self, index: int, pose: TablePose) -> bool:
         """Does `pose` satisfy goal `index` (any of its targets)?"""
         goal = self.goals[index]
         return any(pose_matches(pose, p, goal.eps, goal.rot_eps, goal.symmetry) for p in self.points[index])
@@ -80,7 +80,7 @@ class GoalTracker:
         return [i for i, g in enumerate(self.goals)
                 if not self.achieved[i] and not g.oracle_only and g.phase == phase]
 
-    def update(self, poses: Mapping[str, Pose], test: Sequence[int] | None = None) -> list[int]:
+    def update(self, poses: Mapping[str, TablePose], test: Sequence[int] | None = None) -> list[int]:
         """Test the current goals (or `test`) against `poses`; mark and return those achieved now."""
         indices = list(test) if test is not None else self.current() + [
             i for i, g in enumerate(self.goals) if g.oracle_only and not self.achieved[i]]
@@ -99,7 +99,7 @@ class GoalTracker:
         return {g.obj for g, done in zip(self.goals, self.achieved, strict=True) if not done and not g.oracle_only}
 
 
-def distractor_violation(tracker: GoalTracker, distractors: Sequence[str], poses: Mapping[str, Pose],
+def distractor_violation(tracker: GoalTracker, distractors: Sequence[str], poses: Mapping[str, TablePose],
                          with_yaw: bool = False, margin: float = 0.0) -> str | None:
     """The two-sided distractor rule over every agent goal: a reason string, or None if it holds.
 
@@ -121,7 +121,7 @@ def distractor_violation(tracker: GoalTracker, distractors: Sequence[str], poses
     return None
 
 
-def left_workspace(keys: set[str] | Sequence[str], poses: Mapping[str, Pose]) -> str | None:
+def left_workspace(keys: set[str] | Sequence[str], poses: Mapping[str, TablePose]) -> str | None:
     """A reason if any of the objects is outside the valid box."""
     for key in sorted(keys):
         if not in_workspace(poses[key]):

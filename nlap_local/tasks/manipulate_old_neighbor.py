@@ -9,7 +9,7 @@ from nlap_local.tasks.base import SPAWN_GAP, Draw, Task
 from nlap_local.tasks.common import into
 from nlap_local.tasks.placement import rest_z
 from nlap_local.tasks.prompt import fill, object_image
-from nlap_local.tasks.spec import EpisodeSpec, Pose, StepResult
+from nlap_local.tasks.spec import EpisodeSpec, StepResult, TablePose
 
 if TYPE_CHECKING:
     from nlap_local.tasks.episode import EpisodeState
@@ -59,17 +59,17 @@ class ManipulateOldNeighbor(Task):
         chosen = draw.sample(pairs, 2 + len(rest))
         base_shape = draw.choice(p.base_shapes)
         base = draw.add("base", base_shape, draw.choice(p.base_textures), fixed=True,
-                        pose=Pose(*BASE_POSE, rest_z(base_shape), 0.0))
+                        pose=TablePose(*BASE_POSE, rest_z(base_shape), 0.0))
         keys = ["dragged", "neighbor", *(f"distractor_{i + 1}" for i in range(len(rest)))]
         for key, cell, (shape, texture) in zip(keys, [target, neighbour, *rest], chosen, strict=True):
-            draw.add(key, shape, texture, pose=Pose(ROWS[cell[0]], COLS[cell[1]], rest_z(shape) + SPAWN_GAP, 0.0))
+            draw.add(key, shape, texture, pose=TablePose(ROWS[cell[0]], COLS[cell[1]], rest_z(shape) + SPAWN_GAP, 0.0))
         dragged = draw.objects[1]
         prompt = fill(self.template, {"direction": direction},
                       [object_image("dragged_obj", dragged), object_image("base_obj", base)])
         goals = [into("dragged", "base"), into("neighbor", "base")]
         return self.episode(draw, seed, prompt, goals, keys[2:], direction=direction)
 
-    def evaluate(self, state: EpisodeState, poses: Mapping[str, Pose], hit: Sequence[int]) -> StepResult:
+    def evaluate(self, state: EpisodeState, poses: Mapping[str, TablePose], hit: Sequence[int]) -> StepResult:
         result = super().evaluate(state, poses, hit)
         tracker = state.tracker
         if not result.failure and tracker.achieved[1] and not tracker.achieved[0]:

@@ -9,7 +9,7 @@ from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.common import base_and_dragged, into
 from nlap_local.tasks.placement import SamplingError, sample_size
 from nlap_local.tasks.prompt import fill, object_image
-from nlap_local.tasks.spec import EpisodeSpec, ObjectSpec, Pose, PromptAsset
+from nlap_local.tasks.spec import EpisodeSpec, ObjectSpec, PromptAsset, TablePose
 
 ADJECTIVES = ("daxer", "blicker", "modier", "kobar")
 DEFINITIONS = {"height": ("shorter", "taller"), "color": ("lighter", "darker")}
@@ -65,7 +65,7 @@ def demos(draw: Draw, side: str, look: Look) -> list[PromptAsset]:
         size = sample_size(draw.rng, shape)
         for name, tex, scale in ((f"demo_blicker_obj_{i}", t_b, look.blicker_scale),
                                  (f"demo_less_blicker_obj_{i}", t_o, look.other_scale)):
-            obj = ObjectSpec(f"prompt_{name}", shape, tex, Pose(0, 0), size, scale=scale)
+            obj = ObjectSpec(f"prompt_{name}", shape, tex, TablePose(0, 0), size, scale=scale)
             out.append(object_image(name, obj))
     return out
 

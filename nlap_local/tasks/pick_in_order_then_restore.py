@@ -9,7 +9,7 @@ from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.common import into
 from nlap_local.tasks.placement import rest_z, sample_size
 from nlap_local.tasks.prompt import fill, object_image
-from nlap_local.tasks.spec import EpisodeSpec, Pose, StepResult
+from nlap_local.tasks.spec import EpisodeSpec, StepResult, TablePose
 
 if TYPE_CHECKING:
     from nlap_local.tasks.episode import EpisodeState
@@ -51,20 +51,20 @@ class PickInOrderThenRestore(Task):
         bases = {}
         for role, cell, texture in zip(roles, (GRID[i] for i in order), textures, strict=True):
             bases[role] = draw.add(role, shape, texture, fixed=True, size=size,
-                                   pose=Pose(cell[0], cell[1], rest_z(shape), 0.0))
+                                   pose=TablePose(cell[0], cell[1], rest_z(shape), 0.0))
         original = bases["original_base"]
         d_shape = draw.choice(p.dragged_shapes)
         d_size = sample_size(draw.rng, d_shape)
         height = (2.0 if shape in ("bowl", "pallet") else 0.5) * d_size[2]
         dragged = draw.add("dragged", d_shape, draw.choice(p.dragged_textures), size=d_size,
-                           pose=Pose(original.pose.x, original.pose.y, height, 0.0))
+                           pose=TablePose(original.pose.x, original.pose.y, height, 0.0))
         images = [object_image("dragged_obj", dragged), object_image("base_obj_1", bases["target_base_1"]),
                   object_image("base_obj_2", bases["target_base_2"])]
         goals = [into("dragged", "target_base_1", EPS, 0), into("dragged", "target_base_2", EPS, 1),
                  into("dragged", "original_base", EPS, 2)]
         return self.episode(draw, seed, fill(self.template, {}, images), goals)
 
-    def evaluate(self, state: EpisodeState, poses: Mapping[str, Pose], hit: Sequence[int]) -> StepResult:
+    def evaluate(self, state: EpisodeState, poses: Mapping[str, TablePose], hit: Sequence[int]) -> StepResult:
         result = super().evaluate(state, poses, hit)
         tracker = state.tracker
         phase = tracker.phase()

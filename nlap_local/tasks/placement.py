@@ -9,7 +9,7 @@ import numpy as np
 
 from nlap_local.core.errors import NlapError
 from nlap_local.sim.vocab import HEIGHTMAP_PIXEL, SHAPES
-from nlap_local.tasks.spec import ObjectSpec, Pose
+from nlap_local.tasks.spec import ObjectSpec, TablePose
 
 X_MIN, X_MAX, Y_MIN, Y_MAX = 0.25, 0.75, -0.5, 0.5
 ROWS = round((Y_MAX - Y_MIN) / HEIGHTMAP_PIXEL)  # 320, indexed by y
@@ -35,7 +35,7 @@ def footprint(obj: ObjectSpec) -> tuple[float, float, float, float]:
     return (obj.pose.x + c * vx - s * vy, obj.pose.y + s * vx + c * vy, sx, sy)
 
 
-def hollow_conflict(a: ObjectSpec | tuple[Pose, tuple[float, float, float]], b: ObjectSpec) -> bool:
+def hollow_conflict(a: ObjectSpec | tuple[TablePose, tuple[float, float, float]], b: ObjectSpec) -> bool:
     """Spec 1.8's "hollow object" test on nominal sizes: would the two centres be too close?"""
     pose_a, size_a = (a.pose, a.size) if isinstance(a, ObjectSpec) else a
     dist = math.hypot(pose_a.x - b.pose.x, pose_a.y - b.pose.y)
@@ -93,7 +93,7 @@ def sample_size(rng: np.random.Generator, shape: str) -> tuple[float, float, flo
 
 
 def sample_pose(rng: np.random.Generator, occupancy: Occupancy, size: Sequence[float],
-                avoid: Sequence[ObjectSpec] = (), tries: int = MAX_TRIES) -> Pose:
+                avoid: Sequence[ObjectSpec] = (), tries: int = MAX_TRIES) -> TablePose:
     """A random collision-free pose (uniform free pixel, yaw ~ U(0, 2pi)) not hollow-conflicting with `avoid`."""
     for _ in range(tries):
         free = occupancy.free_pixels(size)
@@ -101,7 +101,7 @@ def sample_pose(rng: np.random.Generator, occupancy: Occupancy, size: Sequence[f
             break
         row, col = free[int(rng.integers(len(free)))]
         x, y = pixel_to_xy(int(row), int(col))
-        pose = Pose(x, y, size[2] / 2, float(rng.uniform(0, 2 * math.pi)))
+        pose = TablePose(x, y, size[2] / 2, float(rng.uniform(0, 2 * math.pi)))
         if not any(hollow_conflict((pose, tuple(size)), other) for other in avoid):  # type: ignore[arg-type]
             return pose
     raise SamplingError("no collision-free pose left on the table")

@@ -6,9 +6,9 @@ from collections.abc import Mapping, Sequence
 
 from nlap_local.sim.vocab import GRAY
 from nlap_local.tasks.placement import rest_z
-from nlap_local.tasks.spec import PLACEHOLDER, ObjectSpec, Pose, Prompt, PromptAsset
+from nlap_local.tasks.spec import PLACEHOLDER, ObjectSpec, Prompt, PromptAsset, TablePose
 
-OBJECT_IMAGE_POSE = Pose(0.5, 0.0, 0.0, 1.5707963267948966)
+OBJECT_IMAGE_POSE = TablePose(0.5, 0.0, 0.0, 1.5707963267948966)
 
 
 class PromptError(ValueError):
@@ -54,6 +54,6 @@ def resting(obj: ObjectSpec, key: str | None = None, *, x: float | None = None, 
     we put them where they would come to rest.
     """
     z = rest_z(obj.shape, obj.scale, level)
-    pose = Pose(obj.pose.x if x is None else x, obj.pose.y if y is None else y, z,
+    pose = TablePose(obj.pose.x if x is None else x, obj.pose.y if y is None else y, z,
                 obj.pose.yaw if yaw is None else yaw)
     return ObjectSpec(key or obj.key, obj.shape, obj.texture, pose, obj.size, obj.fixed, obj.scale)

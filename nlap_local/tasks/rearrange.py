@@ -5,7 +5,7 @@ from __future__ import annotations
 from nlap_local.tasks.base import Draw, Task, conflicts
 from nlap_local.tasks.placement import Occupancy, rest_z, sample_pose
 from nlap_local.tasks.prompt import fill, resting, scene_image
-from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, Pose, Prompt, Target
+from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, Prompt, TablePose, Target
 
 COUNTS, COUNT_P = (1, 2, 3), (0.4, 0.4, 0.2)
 
@@ -55,7 +55,7 @@ class Rearrange(Task):
                     occupancy.add(obj)
             t = targets[i]
             pose = sample_pose(draw.rng, occupancy, t.size, targets)
-            current[i] = ObjectSpec(t.key, t.shape, t.texture, Pose(pose.x, pose.y, t.pose.z, pose.yaw), t.size)
+            current[i] = ObjectSpec(t.key, t.shape, t.texture, TablePose(pose.x, pose.y, t.pose.z, pose.yaw), t.size)
         draw.objects = list(current)
         draw.occupancy = Occupancy()
         for obj in [*current, *targets]:
@@ -71,7 +71,7 @@ class Rearrange(Task):
         texture = draw.choice(p.dragged_textures)
         if draw.rng.random() < 0.5:
             t = draw.choice(targets)
-            return [draw.add("distractor", shape, texture, pose=Pose(t.pose.x, t.pose.y, rest_z(shape) + 0.002,
+            return [draw.add("distractor", shape, texture, pose=TablePose(t.pose.x, t.pose.y, rest_z(shape) + 0.002,
                                                                      t.pose.yaw))]
         return [draw.add("distractor", shape, texture, avoid=targets)]
 

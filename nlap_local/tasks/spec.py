@@ -12,8 +12,9 @@ PLACEHOLDER = re.compile(r"\{([A-Za-z0-9_]+)\}")
 
 
 @dataclass(frozen=True)
-class Pose:
-    """A body pose on the table: position of the body origin (m) and yaw about world +z (rad)."""
+class TablePose:
+    """A pose on the table as a task spec writes it: body-origin position (m) and yaw about world +z (rad)
+    (plain data; the simulator's quaternion pose is `sim.types.BodyPose`)."""
 
     x: float
     y: float
@@ -33,7 +34,7 @@ class ObjectSpec:
     key: str
     shape: str
     texture: str
-    pose: Pose
+    pose: TablePose
     size: tuple[float, float, float]
     fixed: bool = False
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from nlap_local.sim.spatula import BLADE_HALF, PUSH_END_OFFSET, PUSH_START_OFFSET
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.goals import in_workspace
 from nlap_local.tasks.placement import rest_z
@@ -20,8 +21,8 @@ from nlap_local.tasks.spec import (
     Goal,
     ObjectSpec,
     PlanarPose,
-    Pose,
     StepResult,
+    TablePose,
     Zone,
 )
 
@@ -34,8 +35,8 @@ CORNERS = ((0.57, -0.22), (0.58, 0.03))
 BLOCK = 0.03
 POINT_OFFSETS = tuple((sx * 0.01, sy * 0.01) for sx in (-1, 1) for sy in (-1, 1))  # the 0.02 m grid, seen from above
 PROP_YAW = -math.pi / 2
-# push geometry (sim: blade starts 2 cm behind the start, stops 5 cm short of the end)
-BLADE_HALF_T, BLADE_HALF_W = 0.0025, 0.025
+# push geometry: the sim's blade lands PUSH_START_OFFSET behind the start and stops PUSH_END_OFFSET short
+BLADE_HALF_T, BLADE_HALF_W = BLADE_HALF[0], BLADE_HALF[1]
 MARGIN = 0.002
 WORST = BLOCK / 2 * math.sqrt(2)  # half extent of a block seen along its diagonal
 SIDESTEPS = tuple((r * math.cos(math.radians(a)), r * math.sin(math.radians(a)))
@@ -48,17 +49,17 @@ def _count(spec: EpisodeSpec) -> int:
     return value
 
 
-def sample_points(pose: Pose) -> list[tuple[float, float]]:
+def sample_points(pose: TablePose) -> list[tuple[float, float]]:
     """The block's sample points in the plane (spec 5.12)."""
     c, s = math.cos(pose.yaw), math.sin(pose.yaw)
     return [(pose.x + c * dx - s * dy, pose.y + s * dx + c * dy) for dx, dy in POINT_OFFSETS]
 
 
-def all_inside(pose: Pose, zone: Zone) -> bool:
+def all_inside(pose: TablePose, zone: Zone) -> bool:
     return all(zone.contains(x, y) for x, y in sample_points(pose))
 
 
-def any_inside(pose: Pose, zone: Zone) -> bool:
+def any_inside(pose: TablePose, zone: Zone) -> bool:
     return any(zone.contains(x, y) for x, y in sample_points(pose))
 
 
@@ -73,7 +74,7 @@ def blade_back(me: float) -> float:
     return me + BLADE_HALF_T + MARGIN
 
 
-def in_swept_area(other: Pose, block: np.ndarray, me: float, spot: np.ndarray) -> bool:
+def in_swept_area(other: TablePose, block: np.ndarray, me: float, spot: np.ndarray) -> bool:
     """Would `other` be hit by the blade (or the pushed block, half extent `me`) carrying `block` to `spot`?"""
     length = float(np.linalg.norm(spot - block))
     d = (spot - block) / length
@@ -131,9 +132,9 @@ class SweepTask(Task):
         line_tex = draw.other(p.base_textures, [rect_tex])
         line_x, length, width = self.line(draw)
         rect = draw.add("bounds", "three-sided rectangle", rect_tex, fixed=True, size=(*self.rect_size, 0.0),
-                        pose=Pose(*self.rect_center, 0.0, PROP_YAW))
+                        pose=TablePose(*self.rect_center, 0.0, PROP_YAW))
         line = draw.add("constraint", "line", line_tex, fixed=True, size=(length, width, 0.001),
-                        pose=Pose(line_x, 0.0, 0.0, PROP_YAW))
+                        pose=TablePose(line_x, 0.0, 0.0, PROP_YAW))
         order = draw.rng.permutation(2)
         swept = self.blocks(draw, "swept", n, CORNERS[order[0]], 0.18, swept_tex, [])
         self.blocks(draw, "distractor", n, CORNERS[order[1]], self.distractor_spread, distractor_tex, swept)
@@ -156,17 +157,17 @@ class SweepTask(Task):
                 x = corner[0] + float(draw.rng.uniform(0, spread))
                 y = corner[1] + float(draw.rng.uniform(0, spread))
                 clear = all(math.hypot(x - o.pose.x, y - o.pose.y) > 1.5 * BLOCK for o in placed)
-                if in_workspace(Pose(x, y)) and x <= 0.75 - BLOCK / 2 and clear:
+                if in_workspace(TablePose(x, y)) and x <= 0.75 - BLOCK / 2 and clear:
                     break
             yaw = float(draw.rng.uniform(0, 2 * math.pi))
             obj = draw.add(f"{prefix}_{i + 1}", "small block", texture,
-                           pose=Pose(x, y, rest_z("small block") + 0.001, yaw))
+                           pose=TablePose(x, y, rest_z("small block") + 0.001, yaw))
             placed.append(obj)
             out.append(obj)
         return out
 
     # -- judging ----------------------------------------------------------------------------------------
-    def evaluate(self, state: EpisodeState, poses: Mapping[str, Pose], hit: Sequence[int]) -> StepResult:
+    def evaluate(self, state: EpisodeState, poses: Mapping[str, TablePose], hit: Sequence[int]) -> StepResult:
         spec = state.spec
         zone, constraint = spec.param("zone"), spec.param("constraint")
         assert isinstance(zone, Zone) and isinstance(constraint, Zone)
@@ -223,7 +224,7 @@ class SweepTask(Task):
         own = self.direct_routes(start, spot)
         steps = [(start[0] + dx, start[1] + dy) for dx, dy in SIDESTEPS]
         return own + [[step, *self.direct_routes(step, spot)[0]] for step in steps
-                      if in_workspace(Pose(*step)) and step[0] <= 0.75 - BLOCK]
+                      if in_workspace(TablePose(*step)) and step[0] <= 0.75 - BLOCK]
 
     def direct_routes(self, start: tuple[float, float], spot: tuple[float, float]) -> list[list[tuple[float, float]]]:
         """Way-point lists from a block to a spot, best first."""
@@ -248,7 +249,7 @@ class SweepTask(Task):
         return push_action(poses[key], route[0])
 
     def best_route(self, spec: EpisodeSpec, achieved: Sequence[bool],
-                   poses: Mapping[str, Pose]) -> tuple[str, list[tuple[float, float]]] | None:
+                   poses: Mapping[str, TablePose]) -> tuple[str, list[tuple[float, float]]] | None:
         """(block, way-points) to push next: the first move of the cheapest order in which every block still
         needed has a clear route once the earlier ones sit at their spots (a small look-ahead: pushing the
         nearest block first can wall off the others)."""
@@ -265,7 +266,7 @@ class SweepTask(Task):
                 total += cost
                 first = first or (key, route)
                 d = np.asarray(route[-1]) - np.asarray(route[-2] if len(route) > 1 else (virtual[key].x, virtual[key].y))
-                virtual[key] = Pose(route[-1][0], route[-1][1], 0.0, math.atan2(float(d[1]), float(d[0])))
+                virtual[key] = TablePose(route[-1][0], route[-1][1], 0.0, math.atan2(float(d[1]), float(d[0])))
             else:
                 if first is not None and (best is None or total < best[0]):
                     best = (total, *first)
@@ -277,7 +278,7 @@ class SweepTask(Task):
         return None if best is None else (best[1], best[2])
 
     def cheapest(self, spec: EpisodeSpec, key: str,
-                 poses: Mapping[str, Pose]) -> tuple[float, list[tuple[float, float]]] | None:
+                 poses: Mapping[str, TablePose]) -> tuple[float, list[tuple[float, float]]] | None:
         """The cheapest clear route of block `key` to a free spot, with its cost."""
         zone, constraint = spec.param("zone"), spec.param("constraint")
         assert isinstance(zone, Zone) and isinstance(constraint, Zone)
@@ -293,7 +294,7 @@ class SweepTask(Task):
                     best = (cost + self.spot_cost(spot), route)
         return best
 
-    def route_cost(self, me: Pose, route: list[tuple[float, float]], others: list[Pose],
+    def route_cost(self, me: TablePose, route: list[tuple[float, float]], others: list[TablePose],
                    constraint: Zone) -> float | None:
         """Length of the route plus a cost per push, or None when a push would hit a block or the line."""
         cost, here = 0.0, np.array([me.x, me.y])
@@ -312,13 +313,13 @@ class SweepTask(Task):
         return cost
 
 
-def push_action(me: Pose, spot: tuple[float, float]) -> Action:
+def push_action(me: TablePose, spot: tuple[float, float]) -> Action:
     """The push that carries the block `me` to `spot`: the blade lands just behind it and stops short."""
     from nlap_local.tasks.episode import clip_xy
 
     b, s = np.array([me.x, me.y]), np.asarray(spot)
     d = (s - b) / max(float(np.linalg.norm(s - b)), 1e-9)
     size = extent(me.yaw, d)
-    start = clip_xy(*(b - (blade_back(size) - 0.02) * d))
-    end = clip_xy(*(s + (0.05 - size - BLADE_HALF_T) * d))
+    start = clip_xy(*(b - (blade_back(size) - PUSH_START_OFFSET) * d))
+    end = clip_xy(*(s + (PUSH_END_OFFSET - size - BLADE_HALF_T) * d))
     return Action(PlanarPose(*start), PlanarPose(*end))

@@ -7,7 +7,7 @@ import math
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.common import ROT_EPS
 from nlap_local.tasks.prompt import fill, resting, scene_image
-from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, Pose, PromptAsset, Target
+from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, PromptAsset, TablePose, Target
 
 TEMPLATE = ('"Twist" is defined as rotating object a specific angle. For examples: '
             'From {before_twist_1} to {after_twist_1}. From {before_twist_2} to {after_twist_2}. '
@@ -55,6 +55,6 @@ class Twist(Task):
         texture = draw.other(draw.pools.dragged_textures, [like.texture])
         yaw = float(draw.rng.uniform(0, 2 * math.pi))
         x, y = float(draw.rng.uniform(0.4375, 0.5625)), float(draw.rng.uniform(-0.375, 0.375))
-        obj = ObjectSpec(f"prompt_example_{i}", like.shape, texture, Pose(x, y, 0.0, yaw), like.size)
+        obj = ObjectSpec(f"prompt_example_{i}", like.shape, texture, TablePose(x, y, 0.0, yaw), like.size)
         return [scene_image(f"before_twist_{i}", [resting(obj)]),
                 scene_image(f"after_twist_{i}", [resting(obj, yaw=yaw - angle)])]

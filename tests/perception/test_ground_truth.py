@@ -18,7 +18,7 @@ from nlap_local.perception.ground_truth import (
 )
 from nlap_local.perception.space import object_to_table, space_to_pixel
 from nlap_local.tasks import get_task
-from nlap_local.tasks.spec import ObjectSpec, Pose
+from nlap_local.tasks.spec import ObjectSpec, TablePose
 
 if TYPE_CHECKING:
     from .conftest import Case
@@ -130,9 +130,9 @@ def test_the_height_matters_a_tall_block_maps_short_at_table_level() -> None:
     """Mapped at z = 0, a 7 cm block's centroid lands 3.5 cm beyond it (toward the robot): the reason for heights."""
     task = get_task("visual_manipulation")
     with task.build(task.sample(0, "L1")) as episode:
-        from nlap_local.sim.types import Pose as SimPose
+        from nlap_local.sim.types import BodyPose
 
-        body = episode.world.spawn("block", "red", SimPose.planar(0.5, 0.3, 0.035)).body_id
+        body = episode.world.spawn("block", "red", BodyPose.planar(0.5, 0.3, 0.035)).body_id
         mask = mask_of(episode.render_views()["front"].segm, body)
     assert mask is not None
     x0, _ = object_to_table(mask.position.x, mask.position.y, None)
@@ -177,7 +177,7 @@ def test_rotation_only_where_it_matters_and_twist_angles_read_off_the_frames(cas
 
 
 def _flat(key: str) -> ObjectSpec:
-    return ObjectSpec(key, "block", "red", Pose(0.5, 0.0), (0.07, 0.07, 0.07))
+    return ObjectSpec(key, "block", "red", TablePose(0.5, 0.0), (0.07, 0.07, 0.07))
 
 
 def test_describe_image_measures_masks_and_leaves_out_what_it_cannot_see() -> None:

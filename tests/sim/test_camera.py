@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-import pybullet as pb
 import pytest
 
+from nlap_local.sim.bullet import pb
 from nlap_local.sim.camera import CAMERAS, FRONT, TOP
-from nlap_local.sim.types import Pose
+from nlap_local.sim.types import BodyPose
 from nlap_local.sim.world import World
 
 
@@ -49,7 +49,7 @@ def test_rendered_centroids_match_the_model(world: World) -> None:
     """A tiny cube's segmentation centroid lands on its projected centre within a pixel, in both views."""
     world.reset()
     spots = [(0.3, -0.35), (0.5, 0.0), (0.68, 0.4)]
-    objs = [world.spawn("small block", "red", Pose.planar(x, y, 0.015), scale=0.5) for x, y in spots]
+    objs = [world.spawn("small block", "red", BodyPose.planar(x, y, 0.015), scale=0.5) for x, y in spots]
     images = world.render_views()
     for name, image in images.items():
         for obj, (x, y) in zip(objs, spots, strict=True):

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from nlap_local.sim import effectors as fx
-from nlap_local.sim.types import Pose, wrap_angle
+from nlap_local.sim.types import BodyPose, wrap_angle
 from nlap_local.sim.world import World
 
 
 def _settled_block(world: World, x: float, y: float, yaw: float = 0.0, shape: str = "block") -> int:
     world.reset()
-    body = world.spawn(shape, "red", Pose.planar(x, y, 0.035, yaw)).body_id
+    body = world.spawn(shape, "red", BodyPose.planar(x, y, 0.035, yaw)).body_id
     world.settle()
     return body
 
@@ -42,8 +42,8 @@ def test_off_centre_pick_keeps_the_grasp_offset(world: World) -> None:
 
 def test_place_on_top_of_another_object_stacks(world: World) -> None:
     world.reset()
-    bottom = world.spawn("block", "red", Pose.planar(0.6, 0.2, 0.035)).body_id
-    top = world.spawn("block", "blue", Pose.planar(0.4, -0.2, 0.035)).body_id
+    bottom = world.spawn("block", "red", BodyPose.planar(0.6, 0.2, 0.035)).body_id
+    top = world.spawn("block", "blue", BodyPose.planar(0.4, -0.2, 0.035)).body_id
     world.settle()
     result = fx.pick_and_place(world, (0.4, -0.2), (0.6, 0.2))
     assert result.status == "placed"
@@ -52,8 +52,8 @@ def test_place_on_top_of_another_object_stacks(world: World) -> None:
 
 def test_place_into_a_container_rests_on_its_floor(world: World) -> None:
     world.reset()
-    box = world.spawn("container", "blue", Pose.planar(0.6, 0.2, 0.025), size=(0.16, 0.16, 0.05)).body_id
-    block = world.spawn("shorter block", "red", Pose.planar(0.4, -0.2, 0.015)).body_id
+    box = world.spawn("container", "blue", BodyPose.planar(0.6, 0.2, 0.025), size=(0.16, 0.16, 0.05)).body_id
+    block = world.spawn("shorter block", "red", BodyPose.planar(0.4, -0.2, 0.015)).body_id
     world.settle()
     result = fx.pick_and_place(world, (0.4, -0.2), (0.6, 0.2))
     assert result.status == "placed"
@@ -73,7 +73,7 @@ def test_picking_an_empty_spot_reports_nothing_picked(world: World) -> None:
 
 def test_picking_the_hole_of_a_ring_fails_like_the_point_probe(world: World) -> None:
     world.reset()
-    ring = world.spawn("ring", "red", Pose.planar(0.5, 0.0, 0.0)).body_id
+    ring = world.spawn("ring", "red", BodyPose.planar(0.5, 0.0, 0.0)).body_id
     world.settle()
     assert fx.pick_and_place(world, (0.5, 0.0), (0.6, 0.3)).status == "nothing_picked"
     assert fx.pick_and_place(world, (0.5, 0.035), (0.6, 0.3)).status == "placed"
@@ -82,7 +82,7 @@ def test_picking_the_hole_of_a_ring_fails_like_the_point_probe(world: World) -> 
 
 def test_fixed_bases_cannot_be_picked(world: World) -> None:
     world.reset()
-    bowl = world.spawn("bowl", "blue", Pose.planar(0.5, 0.0, 0.0)).body_id
+    bowl = world.spawn("bowl", "blue", BodyPose.planar(0.5, 0.0, 0.0)).body_id
     cx, cy = 0.5, 0.0
     result = fx.pick_and_place(world, (cx + 0.03, cy), (0.3, 0.3))
     assert result.status == "fixed_object" and result.touched_id == bowl
@@ -100,7 +100,7 @@ def test_out_of_bounds_actions_are_reported_and_do_nothing(world: World) -> None
 def test_sweep_moves_a_block_along_the_direction_without_lifting_it(spatula_world: World) -> None:
     w = spatula_world
     w.reset()
-    block = w.spawn("small block", "red", Pose.planar(0.4, -0.1, 0.015)).body_id
+    block = w.spawn("small block", "red", BodyPose.planar(0.4, -0.1, 0.015)).body_id
     w.settle()
     before = np.array(w.pose(block).position)
     start, end = np.array([0.4, -0.1]), np.array([0.6, 0.05])
@@ -119,7 +119,7 @@ def test_sweep_moves_a_block_along_the_direction_without_lifting_it(spatula_worl
 def test_sweep_never_lifts_the_block_during_the_push(spatula_world: World, monkeypatch: pytest.MonkeyPatch) -> None:
     w = spatula_world
     w.reset()
-    block = w.spawn("small block", "red", Pose.planar(0.5, 0.0, 0.015)).body_id
+    block = w.spawn("small block", "red", BodyPose.planar(0.5, 0.0, 0.015)).body_id
     w.settle()
     z0 = w.pose(block).position[2]
     highest = z0
@@ -151,8 +151,8 @@ def test_a_block_placed_on_any_base_lands_there(world: World, base: str) -> None
     from nlap_local.sim.vocab import SHAPES
 
     world.reset()
-    target = world.spawn(base, "blue", Pose.planar(0.6, 0.2, SHAPES[base].nominal_size[2] / 2, 0.3)).body_id
-    block = world.spawn("shorter block", "red", Pose.planar(0.35, -0.3, 0.015)).body_id
+    target = world.spawn(base, "blue", BodyPose.planar(0.6, 0.2, SHAPES[base].nominal_size[2] / 2, 0.3)).body_id
+    block = world.spawn("shorter block", "red", BodyPose.planar(0.35, -0.3, 0.015)).body_id
     world.settle()
     result = fx.pick_and_place(world, (0.35, -0.3), (0.6, 0.2))
     assert result.status == "placed"
@@ -162,7 +162,7 @@ def test_a_block_placed_on_any_base_lands_there(world: World, base: str) -> None
 @pytest.mark.parametrize("shape", ["letter A", "letter G", "L-shaped block", "heart", "star"])
 def test_kit_shapes_pick_at_a_stroke_and_turn(world: World, shape: str) -> None:
     world.reset()
-    body = world.spawn(shape, "red", Pose.planar(0.45, -0.1, 0.018, 0.4)).body_id
+    body = world.spawn(shape, "red", BodyPose.planar(0.45, -0.1, 0.018, 0.4)).body_id
     world.settle()
     before = world.pose(body)
     pick = next(tuple(p.mean(axis=0)) for p in world.footprints([body]) if fx.probe(world, p.mean(axis=0))[0] == body)
@@ -175,8 +175,8 @@ def test_kit_shapes_pick_at_a_stroke_and_turn(world: World, shape: str) -> None:
 
 def test_a_block_released_onto_a_narrow_edge_is_reported_dropped(world: World) -> None:
     world.reset()
-    world.spawn("small block", "red", Pose.planar(0.6, 0.2, 0.015))
-    block = world.spawn("block", "blue", Pose.planar(0.4, -0.2, 0.035)).body_id
+    world.spawn("small block", "red", BodyPose.planar(0.6, 0.2, 0.015))
+    block = world.spawn("block", "blue", BodyPose.planar(0.4, -0.2, 0.035)).body_id
     world.settle()
     result = fx.pick_and_place(world, (0.4, -0.2), (0.63, 0.2))  # lands on the small block's edge and tips off
     assert result.status == "dropped" and result.body_id == block and result.moved_something
@@ -188,7 +188,7 @@ def test_an_observer_sees_the_block_move_during_the_push(spatula_world: World) -
 
     w = spatula_world
     w.reset()
-    block = w.spawn("small block", "red", Pose.planar(0.4, 0.0, 0.015)).body_id
+    block = w.spawn("small block", "red", BodyPose.planar(0.4, 0.0, 0.015)).body_id
     w.settle()
     seen: list[tuple[int, float]] = []
     result = fx.push(w, (0.4, 0.0), (0.4, 0.3), observer=Observer(lambda k: seen.append((k, w.pose(block).position[1]))))

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from nlap_local.sim.prompt import PromptRenderer
-from nlap_local.sim.types import ObjectSpawn, Pose
+from nlap_local.sim.types import BodyPose, ObjectSpawn
 
 
 def test_object_image_is_the_object_alone_on_white() -> None:
@@ -32,8 +32,8 @@ def test_object_image_is_the_object_alone_on_white() -> None:
 
 
 def test_scene_image_draws_objects_exactly_at_their_poses() -> None:
-    spawns = [ObjectSpawn("block", "red", Pose.planar(0.4, -0.2, 0.2)),  # floating: scenes are not simulated
-              ObjectSpawn("bowl", "blue", Pose.planar(0.6, 0.25, 0.0, math.pi / 3))]
+    spawns = [ObjectSpawn("block", "red", BodyPose.planar(0.4, -0.2, 0.2)),  # floating: scenes are not simulated
+              ObjectSpawn("bowl", "blue", BodyPose.planar(0.6, 0.25, 0.0, math.pi / 3))]
     with PromptRenderer() as pr:
         scene = pr.scene_image(spawns)
     assert scene.placeholder_type == "scene"

@@ -8,7 +8,7 @@ import pytest
 
 from nlap_local.sim.placement import sample_placement
 from nlap_local.sim.shapes import shape_geometry
-from nlap_local.sim.types import Pose, SettleBudgetError, SimError
+from nlap_local.sim.types import BodyPose, SettleBudgetError, SimError
 from nlap_local.sim.vocab import SHAPES, TEXTURES
 from nlap_local.sim.world import World, WorldConfig
 
@@ -28,9 +28,9 @@ def test_geometry_matches_the_real_sizes_of_the_spec(name: str) -> None:
 def test_body_ids_follow_the_original_order() -> None:
     with World() as w:
         assert (w.plane_id, w.table_id, w.robot_ids) == (0, 1, (2, 3, 4))
-        assert w.spawn("block", "red", Pose.planar(0.5, 0, 0.035)).body_id == 5
+        assert w.spawn("block", "red", BodyPose.planar(0.5, 0, 0.035)).body_id == 5
         w.reset(WorldConfig(end_effector="spatula"))
-        assert w.spawn("small block", "red", Pose.planar(0.5, 0, 0.015)).body_id == 4
+        assert w.spawn("small block", "red", BodyPose.planar(0.5, 0, 0.015)).body_id == 4
 
 
 def _grid_spawn(world: World, items: list[tuple[str, str]], spacing: float) -> dict[int, tuple[str, str]]:
@@ -40,7 +40,7 @@ def _grid_spawn(world: World, items: list[tuple[str, str]], spacing: float) -> d
     for k, (shape, texture) in enumerate(items):
         x, y = 0.3 + spacing * (k // cols), -0.45 + spacing * (k % cols)
         z = max(SHAPES[shape].nominal_size[2] / 2, 0.0)
-        out[world.spawn(shape, texture, Pose.planar(x, y, z)).body_id] = (shape, texture)
+        out[world.spawn(shape, texture, BodyPose.planar(x, y, z)).body_id] = (shape, texture)
     return out
 
 
@@ -70,7 +70,7 @@ def test_every_texture_spawns_and_renders(world: World) -> None:
             assert colours[red][0] > 1.5 * colours[red][1]
 
 
-def _random_scene(seed: int) -> tuple[list[Pose], dict[str, np.ndarray]]:
+def _random_scene(seed: int) -> tuple[list[BodyPose], dict[str, np.ndarray]]:
     rng = np.random.default_rng(seed)
     with World() as w:
         for shape in ("block", "letter R", "bowl", "star", "container", "heart"):
@@ -95,10 +95,10 @@ def test_same_seed_same_poses_and_identical_images() -> None:
 
 def test_escape_detection(world: World) -> None:
     world.reset()
-    inside = world.spawn("block", "red", Pose.planar(0.5, 0.0, 0.035))
-    outside = world.spawn("block", "red", Pose.planar(0.9, 0.0, 0.035))
-    falling = world.spawn("block", "red", Pose.planar(0.5, 0.3, 0.035))
-    world.set_pose(falling.body_id, Pose.planar(0.5, 0.3, -0.2))
+    inside = world.spawn("block", "red", BodyPose.planar(0.5, 0.0, 0.035))
+    outside = world.spawn("block", "red", BodyPose.planar(0.9, 0.0, 0.035))
+    falling = world.spawn("block", "red", BodyPose.planar(0.5, 0.3, 0.035))
+    world.set_pose(falling.body_id, BodyPose.planar(0.5, 0.3, -0.2))
     found = {e.body_id: e.reason for e in world.escaped()}
     assert found == {outside.body_id: "out_of_workspace", falling.body_id: "fell"}
     assert inside.body_id not in found
@@ -106,7 +106,7 @@ def test_escape_detection(world: World) -> None:
 
 def test_settle_stops_at_its_budget(world: World) -> None:
     world.reset()
-    world.spawn("block", "red", Pose.planar(0.5, 0.0, 0.25))  # a 25 cm drop takes far more than 5 steps
+    world.spawn("block", "red", BodyPose.planar(0.5, 0.0, 0.25))  # a 25 cm drop takes far more than 5 steps
     report = world.settle(max_steps=5)
     assert (report.steps, report.settled) == (5, False) and report.moving
     with pytest.raises(SettleBudgetError, match="still moving after 5 physics steps"):
@@ -117,15 +117,15 @@ def test_settle_stops_at_its_budget(world: World) -> None:
 
 def test_unknown_names_raise_a_user_facing_error(world: World) -> None:
     with pytest.raises(SimError, match="Unknown shape"):
-        world.spawn("teapot", "red", Pose.planar(0.5, 0, 0))
+        world.spawn("teapot", "red", BodyPose.planar(0.5, 0, 0))
     with pytest.raises(SimError, match="Unknown texture"):
-        world.spawn("block", "chartreuse", Pose.planar(0.5, 0, 0))
+        world.spawn("block", "chartreuse", BodyPose.planar(0.5, 0, 0))
 
 
 def test_worlds_are_independent_clients() -> None:
     with World() as a, World() as b:
         assert a.client != b.client
-        a.spawn("block", "red", Pose.planar(0.5, 0, 0.035))
+        a.spawn("block", "red", BodyPose.planar(0.5, 0, 0.035))
         assert len(a.objects) == 1 and len(b.objects) == 0
         assert 5 not in set(np.unique(b.render("top").segm).tolist())
 
@@ -134,6 +134,6 @@ def test_a_descent_with_nothing_below_stops_at_its_budget() -> None:
     from nlap_local.sim.effectors import pick_and_place
 
     with World(WorldConfig(plane=False)) as w:
-        w.spawn("block", "red", Pose.planar(0.5, 0.0, 0.035))
+        w.spawn("block", "red", BodyPose.planar(0.5, 0.0, 0.035))
         with pytest.raises(SimError, match="found nothing to land on"):
             pick_and_place(w, (0.5, 0.0), (0.6, 0.2))
