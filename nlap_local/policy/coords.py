@@ -9,14 +9,13 @@ from nlap_local.perception import space
 from nlap_local.sim.vocab import ACTION_HIGH, ACTION_LOW
 
 # Both ends of every action are mapped through the table plane z = 0 (the front camera's ground
-# homography, exact, nothing fitted). Why z = 0 and not an object height: a described centre is a pixel
-# of the object's front-view mask, and the line of sight through such a pixel meets the table *under* the
-# visible surface, i.e. inside the object's footprint for solid shapes. Measured over 131 free objects of
-# all 17 tasks (3 seeds each, L1), a probe there hits the object 109 times at z = 0, 104 at 1 cm, 94 at
-# 1.5 cm, 100 at 2 cm (the misses are rings, G, V and L shapes, whose mask centroid lies in a hole). The
-# point lands 0-3.5 cm behind the object's centre (its visible height); placing uses the same plane, so
-# a pick-here / place-there pair between two described positions moves an object by exactly their
-# difference, and a place on a described base lands within 3.5 cm of its centre (goals allow 10 cm).
+# homography, exact, nothing fitted), as NLAP.md section 3 says. A described centre is a pixel of the
+# object's front-view mask; the line of sight through it meets the table under the visible surface, 0-3.5
+# cm behind the object's centre (its visible height). Free objects collide as convex hulls, so a probe
+# there picks the object: `python -m nlap_local.policy.pick_probe` (277 free objects, 6 seeds of every
+# task) hits 275 at z = 0 (the misses: two 3 cm sweep blocks), 277 at 1 cm and at each centroid height.
+# Placing uses the same plane, so a pick-here / place-there pair between two described positions moves an
+# object by exactly their difference, and a place on a described base lands within 4.5 cm of its centre.
 MAP_HEIGHT = 0.0
 
 

@@ -93,7 +93,9 @@ def described_plan(plan: OraclePlan, description: EpisodeDescription) -> OracleP
     centre (or where the plan last put it), places at the nearest described centre within SNAP.
 
     This is what a model copying the description would write; sweeps keep the oracle's points (their
-    start lies behind the object, not on it). Whether it still solves the episode is for the caller to run.
+    start lies behind the object, not on it). The oracle's place point is first moved by the change of
+    grasp point (turned by the action's rotation), so that the snap looks for the described position the
+    picked point is meant to reach. Whether the plan still solves the episode is for the caller to run.
     """
     if description.environment.objects and plan.actions and plan.actions[0]["action_type"] == SWEEP:
         return plan
@@ -106,13 +108,25 @@ def described_plan(plan: OraclePlan, description: EpisodeDescription) -> OracleP
     for action in plan.actions:
         target = action["target_object_id"]
         start = last.get(target) or (_xy(centres[target]) if target in centres else action["from"])
-        end = dict(action["to"])
+        end = _regrasped(action, start)
         near = min(candidates, key=lambda c: math.dist(c, (end["x"], end["y"])), default=None)
         if near is not None and math.dist(near, (end["x"], end["y"])) <= SNAP:
             end = {"x": near[0], "y": near[1]}
         last[target] = end
         out.append({**action, "from": start, "to": end})
     return OraclePlan(tuple(out), plan.oracle_success, plan.oracle_reason)
+
+
+def _regrasped(action: dict[str, Any], grasp: dict[str, int]) -> dict[str, int]:
+    """The place point that lands the object as the oracle's action does when it is picked at `grasp`
+    instead (the object turns about the tool, so the grasp offset turns with it); in LLM space."""
+    pick = coords.space_to_world(action["from"]["x"], action["from"]["y"])
+    new_pick = coords.space_to_world(grasp["x"], grasp["y"])
+    place = coords.space_to_world(action["to"]["x"], action["to"]["y"])
+    yaw = coords.yaw_from_rotation(action["rotation"])
+    dx, dy = new_pick[0] - pick[0], new_pick[1] - pick[1]
+    c, s = math.cos(yaw), math.sin(yaw)
+    return space_point(place[0] + c * dx - s * dy, place[1] + s * dx + c * dy)
 
 
 def _xy(point: Any) -> dict[str, int]:

@@ -1,4 +1,4 @@
-"""Turning a Geometry into PyBullet shapes: visual meshes from arrays, collision compounds from cached OBJ files."""
+"""Turning a Geometry into PyBullet shapes: visual meshes from arrays, collision hulls from cached OBJ files."""
 
 from __future__ import annotations
 
@@ -23,18 +23,21 @@ def mesh_dir() -> Path:
 
 
 def _obj_text(geometry: Geometry) -> str:
-    # One `o` group per convex piece: PyBullet turns each group into its own convex hull of a compound,
-    # which is how concave shapes (letters, rings, bowls) collide correctly as free bodies.
+    # One `o` group per collision group: PyBullet collides a free body as the convex hull of each group's
+    # vertices (a compound when there are several). Free objects are one group, as in the original, whose
+    # single-mesh URDFs collide as one hull; fixed bases are a group per piece, so bowls stay concave.
     lines: list[str] = []
     base = 1
-    for k, hull in enumerate(geometry.hulls):
-        lines.append(f"o piece{k}")
-        lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in hull]
-        n = len(hull) // 2
-        lines += [f"f {base + i} {base + (i + 1) % n} {base + n + (i + 1) % n} {base + n + i}" for i in range(n)]
-        lines.append("f " + " ".join(str(base + i) for i in range(n)))
-        lines.append("f " + " ".join(str(base + n + i) for i in range(n)))
-        base += len(hull)
+    for k, group in enumerate(geometry.collision_groups):
+        lines.append(f"o group{k}")
+        for piece in group:
+            points = piece.points()
+            lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in points]
+            n = len(points) // 2
+            lines += [f"f {base + i} {base + (i + 1) % n} {base + n + (i + 1) % n} {base + n + i}" for i in range(n)]
+            lines.append("f " + " ".join(str(base + i) for i in range(n)))
+            lines.append("f " + " ".join(str(base + n + i) for i in range(n)))
+            base += len(points)
     return "\n".join(lines) + "\n"
 
 
@@ -45,7 +48,7 @@ def _obj_file(geometry: Geometry) -> tuple[str, str]:
 
 
 def collision_file(geometry: Geometry) -> str:
-    """The OBJ file holding a geometry's convex pieces, written once (atomically) into the cache; checked on
+    """The OBJ file holding a geometry's collision groups, written once (atomically) into the cache; checked on
     every call so a cache folder that was cleared (or a changed $NLAP_HOME) is simply refilled."""
     digest, text = _obj_file(geometry)
     path = mesh_dir() / f"{digest}.obj"
@@ -67,14 +70,14 @@ def _visual_lists(geometry: Geometry) -> dict[str, list[Any]]:
 
 def create_body(client: int, geometry: Geometry, *, mass: float, position: tuple[float, float, float],
                 orientation: tuple[float, float, float, float], rgba: tuple[float, float, float, float]) -> int:
-    """A single-link body: visual mesh, collision compound (or none), inertial frame at the body origin.
+    """A single-link body: visual mesh, collision hull or compound (or none), inertial frame at the body origin.
 
     Keeping the inertial frame at the origin matters: PyBullet reports base poses of the inertial frame,
     and the origin is the success reference point of every shape.
     """
     visual = pb.createVisualShape(pb.GEOM_MESH, rgbaColor=rgba, physicsClientId=client, **_visual_lists(geometry))
     collision = -1
-    if geometry.hulls:
+    if geometry.collision_groups:
         collision = pb.createCollisionShape(pb.GEOM_MESH, fileName=collision_file(geometry), physicsClientId=client)
     return pb.createMultiBody(baseMass=mass, baseCollisionShapeIndex=collision, baseVisualShapeIndex=visual,
                               basePosition=position, baseOrientation=orientation, physicsClientId=client)

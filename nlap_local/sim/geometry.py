@@ -24,15 +24,26 @@ class Piece:
 
 @dataclass(frozen=True, eq=False)
 class Geometry:
-    """One shape in its body frame: a flat-shaded triangle mesh with UVs for drawing, the convex pieces
-    PyBullet collides with (empty for visual-only props) and their 2-D footprints for placement."""
+    """One shape in its body frame: a flat-shaded triangle mesh with UVs for drawing, the groups of convex
+    pieces PyBullet collides with (one convex hull per group; none for visual-only props) and the pieces'
+    2-D footprints for placement."""
 
     vertices: Array  # (V, 3)
     normals: Array  # (V, 3)
     uvs: Array  # (V, 2)
     indices: Array  # (3T,)
-    hulls: tuple[Array, ...]
+    collision_groups: tuple[tuple[Piece, ...], ...]
     footprints: tuple[Array, ...]
+
+    @property
+    def hulls(self) -> tuple[Array, ...]:
+        """The points of each convex collision shape (PyBullet collides with their convex hulls)."""
+        return tuple(np.concatenate([p.points() for p in group]) for group in self.collision_groups)
+
+    @property
+    def collision_footprints(self) -> tuple[Array, ...]:
+        """The 2-D outline (convex, counter-clockwise) of each collision shape seen from above."""
+        return tuple(_hull2d(points[:, :2]) for points in self.hulls)
 
     @property
     def bounds(self) -> tuple[Array, Array]:
@@ -161,8 +172,10 @@ class _MeshBuilder:
             self.face(quad, centroid, uv)
 
 
-def build(pieces: Sequence[Piece], *, collides: bool = True, extra_visual: Sequence[Piece] = ()) -> Geometry:
-    """Turn convex pieces into a Geometry: all pieces are drawn; `collides=False` gives no collision hulls."""
+def build(pieces: Sequence[Piece], *, collides: bool = True, convex: bool = False,
+          extra_visual: Sequence[Piece] = ()) -> Geometry:
+    """Turn convex pieces into a Geometry: all pieces are drawn. The body collides as a compound of the
+    pieces, as one convex hull of all of them (`convex=True`), or not at all (`collides=False`)."""
     all_pieces = [*pieces, *extra_visual]
     pts = np.concatenate([p.points() for p in all_pieces])
     extent = float(max(np.ptp(pts[:, 0]), np.ptp(pts[:, 1]), 1e-3))
@@ -170,11 +183,13 @@ def build(pieces: Sequence[Piece], *, collides: bool = True, extra_visual: Seque
     for piece in all_pieces:
         mb.piece(piece)
     arrays = [np.concatenate(mb.v), np.concatenate(mb.n), np.concatenate(mb.uv), np.asarray(mb.idx, dtype=np.int32)]
-    hulls = tuple(p.points() for p in pieces) if collides else ()
+    groups: tuple[tuple[Piece, ...], ...] = ()
+    if collides:
+        groups = (tuple(pieces),) if convex else tuple((p,) for p in pieces)
     footprints = tuple(_hull2d(p.points()[:, :2]) for p in pieces)
-    for arr in [*arrays, *hulls, *footprints]:
+    for arr in [*arrays, *footprints]:
         arr.setflags(write=False)
-    return Geometry(arrays[0], arrays[1], arrays[2], arrays[3], hulls, footprints)
+    return Geometry(arrays[0], arrays[1], arrays[2], arrays[3], groups, footprints)
 
 
 def scaled(pieces: Sequence[Piece], scale: Sequence[float]) -> list[Piece]:

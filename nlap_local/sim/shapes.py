@@ -163,13 +163,19 @@ def _pieces(name: str, size: tuple[float, float, float]) -> list[g.Piece]:
 
 @lru_cache(maxsize=256)
 def shape_geometry(name: str, size: tuple[float, float, float] | None = None,
-                   scale: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> g.Geometry:
+                   scale: tuple[float, float, float] = (1.0, 1.0, 1.0), fixed: bool | None = None) -> g.Geometry:
     """The geometry of a shape in its body frame. `size` matters only for boxes, containers and props
-    (the rest have fixed geometry, spec 3.1); `scale` stretches any shape per axis."""
+    (the rest have fixed geometry, spec 3.1); `scale` stretches any shape per axis.
+
+    A free body (`fixed` False; default: the shape's role) collides as the convex hull of its whole shape,
+    as in the original (spec 1.5): a probe in a ring's hole or between a letter's strokes lands on the hull.
+    A fixed base collides as its convex pieces, so bowls, frames and containers stay hollow (quirk 6's fix).
+    """
     if name not in SHAPES:
         raise KeyError(name)
     info = SHAPES[name]
     pieces = _pieces(name, size or info.nominal_size)
     if scale != (1.0, 1.0, 1.0):
         pieces = g.scaled(pieces, scale)
-    return g.build(pieces, collides=info.collides)
+    is_fixed = info.fixed if fixed is None else fixed
+    return g.build(pieces, collides=info.collides, convex=not is_fixed)

@@ -150,13 +150,13 @@ class World:
         info = SHAPES[shape]
         size3 = tuple(float(v) for v in (size or info.nominal_size))
         scale3 = _scale3(scale)
-        geometry = shape_geometry(shape, (size3[0], size3[1], size3[2]), scale3)
         is_fixed = info.fixed if fixed is None else fixed
+        geometry = shape_geometry(shape, (size3[0], size3[1], size3[2]), scale3, is_fixed)
         body = bodies.create_body(self.client, geometry, mass=0.0 if is_fixed else info.mass,
                                   position=pose.position, orientation=pose.orientation, rgba=tex.rgba)
         if not is_fixed:
             bodies.set_dynamics(self.client, body, friction=info.friction)
-        elif geometry.hulls:
+        elif geometry.collision_groups:
             pb.changeDynamics(body, -1, lateralFriction=info.friction, physicsClientId=self.client)
         if tex.kind == "image":
             pb.changeVisualShape(body, -1, textureUniqueId=self._texture_id(texture), physicsClientId=self.client)
@@ -194,7 +194,7 @@ class World:
     def geometry(self, body_id: int) -> Geometry:
         """The body-frame geometry a task object was built from."""
         obj = self._object(body_id)
-        return shape_geometry(obj.shape, obj.size, obj.scale)
+        return shape_geometry(obj.shape, obj.size, obj.scale, obj.fixed)
 
     # -- queries -------------------------------------------------------------------------------------
     def pose(self, body_id: int) -> BodyPose:

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from nlap_local.sim import effectors as fx
+from nlap_local.sim.shapes import shape_geometry
 from nlap_local.sim.types import BodyPose, wrap_angle
+from nlap_local.sim.vocab import SHAPES
 from nlap_local.sim.world import World
 
 
@@ -71,13 +73,109 @@ def test_picking_an_empty_spot_reports_nothing_picked(world: World) -> None:
     assert world.pose(body) == before
 
 
-def test_picking_the_hole_of_a_ring_fails_like_the_point_probe(world: World) -> None:
+KIT_SHAPES = [name for name, info in SHAPES.items() if info.family == "kit"]
+
+
+def _world_polygon(world: World, body: int, poly: np.ndarray) -> np.ndarray:
+    pose = world.pose(body)
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    return poly @ np.array([[c, s], [-s, c]]) + np.asarray(pose.xy)
+
+
+def _inside(poly: np.ndarray, point: np.ndarray) -> bool:
+    """Whether a point lies in a convex counter-clockwise polygon."""
+    edges = np.roll(poly, -1, axis=0) - poly
+    rel = point - poly
+    return bool(np.all(edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] >= 0))
+
+
+def _gap_point(world: World, body: int) -> tuple[float, float] | None:
+    """A point inside the shape's convex hull but 4 mm clear of every piece (in a hole or between
+    strokes) and of the hull's edge, as near the hull's middle as a 2 mm grid finds; None if convex."""
+    geometry = world.geometry(body)
+    pieces = [_world_polygon(world, body, f) for f in geometry.footprints]
+    hull = _hull_outline(world, body)
+    middle = hull.mean(axis=0)
+    around = [np.array(off) for off in ((0, 0), (0.004, 0), (-0.004, 0), (0, 0.004), (0, -0.004))]
+
+    def in_gap(p: np.ndarray) -> bool:
+        return all(_inside(hull, p + o) and not any(_inside(poly, p + o) for poly in pieces) for o in around)
+
+    steps = np.arange(-0.06, 0.06, 0.002)
+    gaps = [p for p in (middle + np.array([dx, dy]) for dx in steps for dy in steps) if in_gap(p)]
+    if not gaps:
+        return None
+    best = min(gaps, key=lambda p: float(np.linalg.norm(p - middle)))
+    return (float(best[0]), float(best[1]))
+
+
+def _hull_outline(world: World, body: int) -> np.ndarray:
+    """The convex hull of the body's shape seen from above, in world (x, y), whether it is free or fixed."""
+    obj = world.object(body)
+    return _world_polygon(world, body, shape_geometry(obj.shape, obj.size, obj.scale, fixed=False).collision_footprints[0])
+
+
+def _just_outside_hull(world: World, body: int, margin: float = 0.008) -> list[tuple[float, float]]:
+    """The middle of every edge of the hull's outline, pushed `margin` outwards (the hull is
+    counter-clockwise). 8 mm clears the few millimetres a settled body's slight tilt adds."""
+    hull = _hull_outline(world, body)
+    edges = np.roll(hull, -1, axis=0) - hull
+    outward = np.column_stack([edges[:, 1], -edges[:, 0]]) / np.linalg.norm(edges, axis=1)[:, None]
+    return [(float(x), float(y)) for x, y in hull + edges / 2 + margin * outward]
+
+
+HOLLOW = ["ring", "letter A", "letter E", "letter G", "letter M", "letter R", "letter T", "letter V",
+          "L-shaped block", "cross", "heart", "star"]  # every kit shape whose hull spans a gap 8 mm wide
+
+
+def test_the_hollow_list_is_every_concave_kit_shape(world: World) -> None:
+    concave = []
+    for shape in KIT_SHAPES:
+        world.reset()
+        body = world.spawn(shape, "red", BodyPose.planar(0.5, 0.0, 0.018, 0.4)).body_id
+        if _gap_point(world, body) is not None:
+            concave.append(shape)
+    assert sorted(concave) == sorted(HOLLOW)
+
+
+@pytest.mark.parametrize("shape", HOLLOW)
+def test_a_free_hollow_shape_is_picked_in_its_gap_and_missed_just_outside_its_hull(world: World, shape: str) -> None:
+    """Spec 1.5: a free body collides as its mesh's convex hull, so the probe lands on the hull over a
+    hole or between strokes (the original's behaviour), and only a point outside the hull misses."""
     world.reset()
-    ring = world.spawn("ring", "red", BodyPose.planar(0.5, 0.0, 0.0)).body_id
+    body = world.spawn(shape, "red", BodyPose.planar(0.5, 0.0, 0.018, 0.4)).body_id
     world.settle()
-    assert fx.pick_and_place(world, (0.5, 0.0), (0.6, 0.3)).status == "nothing_picked"
-    assert fx.pick_and_place(world, (0.5, 0.035), (0.6, 0.3)).status == "placed"
-    assert math.dist(world.pose(ring).xy, (0.6, 0.265)) < 0.01
+    gap = _gap_point(world, body)
+    assert gap is not None
+    outside = _just_outside_hull(world, body)
+    before = world.pose(body)
+    assert [fx.probe(world, point)[0] for point in outside] == [world.plane_id] * len(outside)
+    missed = fx.pick_and_place(world, outside[0], (0.6, 0.3))
+    assert missed.status == "nothing_picked" and missed.touched_id == world.plane_id
+    assert world.pose(body) == before
+    result = fx.pick_and_place(world, gap, (0.6, 0.3))
+    assert result.status == "placed" and result.body_id == body
+    offset = np.asarray(before.xy) - np.asarray(gap)
+    assert math.dist(world.pose(body).xy, np.asarray((0.6, 0.3)) + offset) < 0.01
+
+
+@pytest.mark.parametrize("shape", ["ring", "letter V", "L-shaped block"])
+def test_the_same_shape_as_a_fixed_base_keeps_its_gaps(world: World, shape: str) -> None:
+    world.reset()
+    body = world.spawn(shape, "red", BodyPose.planar(0.5, 0.0, 0.018, 0.4), fixed=True).body_id
+    gap = _gap_point(world, body)
+    assert gap is not None
+    assert fx.probe(world, gap)[0] == world.plane_id
+
+
+def test_the_frame_and_the_bowl_stay_hollow(world: World) -> None:
+    world.reset()
+    frame = world.spawn("frame", "blue", BodyPose.planar(0.4, -0.2, 0.0)).body_id
+    bowl = world.spawn("bowl", "blue", BodyPose.planar(0.6, 0.2, 0.0)).body_id
+    assert fx.probe(world, (0.4, -0.2))[0] == world.plane_id  # through the frame's middle
+    hit, z = fx.probe(world, (0.6, 0.2))
+    assert hit == bowl and z < 0.01  # the bowl's floor, not a lid over its rim
+    assert frame != bowl
 
 
 def test_fixed_bases_cannot_be_picked(world: World) -> None:
