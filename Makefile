@@ -18,7 +18,7 @@ help:
 	@echo "make test             set up the dev environment and run the tests"
 	@echo "make lint             ruff + mypy"
 	@echo "make bench            run every benchmark and write BENCHMARKS.md"
-	@echo "make golden           regenerate fixtures/descriptions (review the diff)"
+	@echo "make golden           regenerate the golden files in fixtures/ (review the diff)"
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -60,9 +60,11 @@ bench: $(VENV)/.stamp-dev
 	$(BIN)/nlap models pull qwen2.5-coder-0.5b-instruct-q4_k_m
 	$(BIN)/nlap bench all --out BENCHMARKS.md $(foreach b,$(BENCHES),--only $(b))
 
-# The describers' golden files: regenerate after a deliberate change, then review `git diff fixtures/`.
+# The golden files (the describers' texts; every task's version and episodes): regenerate after a
+# deliberate change (bump the task's version first), then review `git diff fixtures/`. No test writes them.
 golden: $(VENV)/.stamp-dev
 	$(BIN)/python -m nlap_local.perception.golden fixtures/descriptions
+	$(BIN)/python -m nlap_local.tasks.golden fixtures/tasks/golden_episodes.json
 
 clean-venv:
 	rm -rf $(VENV)

@@ -1,4 +1,4 @@
-"""`nlap tasks`, `nlap oracle` and `nlap show`: list the VIMA tasks, measure the oracle, look at an episode."""
+"""`nlap tasks [check]`, `nlap oracle` and `nlap show`: list and check the VIMA tasks, measure the oracle, look."""
 
 from __future__ import annotations
 
@@ -13,23 +13,69 @@ from nlap_local.cli.output import emit_json, emit_table, json_option
 LEVEL_CHOICES = click.Choice(["L1", "L2", "L3", "L4", "all"], case_sensitive=False)
 
 
-@click.command("tasks")
+@click.group("tasks", invoke_without_command=True)
 @json_option
-def tasks(as_json: bool) -> None:
-    """List the 17 tasks with their numbers, levels, primitive and step budget."""
+@click.pass_context
+def tasks(ctx: click.Context, as_json: bool) -> None:
+    """List the 17 tasks with their numbers, versions, levels, primitive and step budget.
+
+    `nlap tasks check TASK...` runs the conformance checks on tasks.
+    """
+    if ctx.invoked_subcommand is not None:
+        return
     from nlap_local.tasks import TASK_IDS, get_task
 
     rows: list[dict[str, Any]] = []
     for task_id in TASK_IDS:
         task = get_task(task_id)
-        rows.append({"number": task.number, "task": task_id, "title": task.title, "levels": list(task.levels),
-                     "primitive": task.primitive, "step_budget": task.step_budget})
+        rows.append({"number": task.number, "task": task_id, "version": task.version, "title": task.title,
+                     "levels": list(task.levels), "primitive": task.primitive, "step_budget": task.step_budget})
     if as_json:
         emit_json({"tasks": rows})
         return
-    emit_table("VIMA-Bench tasks", ["#", "task", "levels", "primitive", "budget", "title"],
-               [[r["number"], r["task"], " ".join(r["levels"]), r["primitive"], r["step_budget"], r["title"]]
-                for r in rows], justify={"#": "right", "budget": "right"})
+    emit_table("VIMA-Bench tasks", ["#", "task", "version", "levels", "primitive", "budget", "title"],
+               [[r["number"], r["task"], r["version"], " ".join(r["levels"]), r["primitive"], r["step_budget"],
+                 r["title"]] for r in rows], justify={"#": "right", "version": "right", "budget": "right"})
+
+
+@tasks.command("check")
+@click.argument("task_names", nargs=-1, required=True)
+@click.option("--level", "levels", multiple=True, type=click.Choice(["L1", "L2", "L3", "L4"], case_sensitive=False),
+              help="Levels to check (repeatable; default: every level the task exists at).")
+@click.option("--seeds", type=click.IntRange(1, 1000), default=3, show_default=True,
+              help="Seeds per level (0 .. N-1).")
+@click.option("--no-sim", is_flag=True, help="Skip the oracle check (no PyBullet episode is built).")
+@json_option
+def check(task_names: tuple[str, ...], levels: tuple[str, ...], seeds: int, no_sim: bool, as_json: bool) -> None:
+    """Run the conformance checks on tasks (ids, numbers, aliases, or 'all'); exit 1 if any fails.
+
+    Metadata (id, number, version, primitive, levels, step budget), determinism of sampling, prompt
+    placeholders against assets, objects named by goals and distractors, and that the episode is not done
+    at build and the privileged oracle solves it within the budget.
+    """
+    from nlap_local.tasks import TASK_IDS
+    from nlap_local.tasks.check import check_task
+
+    names = list(TASK_IDS) if [n.lower() for n in task_names] == ["all"] else list(task_names)
+    reports = [check_task(name, [lv.upper() for lv in levels] or None, range(seeds), simulate=not no_sim)
+               for name in names]
+    failures = [(rep.task, r) for rep in reports for r in rep.failures]
+    if as_json:
+        emit_json({"ok": not failures, "tasks": [
+            {"task": rep.task, "ok": rep.ok, "checks": [vars(r) for r in rep.results]} for rep in reports]})
+    else:
+        rows = []
+        for rep in reports:
+            for name in dict.fromkeys(r.check for r in rep.results):
+                mine = [r for r in rep.results if r.check == name]
+                bad = [r for r in mine if not r.ok]
+                where = "; ".join(f"{r.level or '-'} seed {r.seed}: {r.detail}" if r.seed is not None
+                                  else f"{r.level or '-'}: {r.detail}" for r in bad[:3])
+                rows.append([rep.task, name, f"{len(mine) - len(bad)}/{len(mine)}", "ok" if not bad else "FAIL", where])
+        emit_table("task conformance", ["task", "check", "passed", "", "first failures"], rows,
+                   justify={"passed": "right"})
+    if failures:
+        raise click.exceptions.Exit(1)
 
 
 @click.command("oracle")

@@ -102,6 +102,9 @@ class Task:
     id: ClassVar[str]
     number: ClassVar[int]
     title: ClassVar[str]
+    # Bump when an episode changes: what a seed samples, or how a step is judged. Records carry it, a
+    # resume refuses a change, and the golden test fails on a changed episode with the same version.
+    version: ClassVar[int]
     primitive: ClassVar[str] = PICK_AND_PLACE
     oracle_max_steps: ClassVar[int]
     template: ClassVar[str]

@@ -28,6 +28,7 @@ class FollowMotion(Task):
     id = "follow_motion"
     number = 10
     title = "One-shot Video Imitation"
+    version = 1
     oracle_max_steps = 4  # the value the evaluation's time limit uses (spec 9.9)
     template = "Follow this motion for {dragged_obj}: {frame_0} {frame_1} {frame_2}."
     distractor_check = "none"

@@ -41,6 +41,7 @@ class FollowOrder(Task):
     id = "follow_order"
     number = 11
     title = "One-shot Imitation (order)"
+    version = 1
     oracle_max_steps = 4
     template = "Stack objects in this order {frame_0} {frame_1} {frame_2}."
     distractor_check = "none"

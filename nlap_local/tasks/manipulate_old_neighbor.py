@@ -37,6 +37,7 @@ class ManipulateOldNeighbor(Task):
     id = "manipulate_old_neighbor"
     number = 16
     title = "Memory (old neighbour)"
+    version = 1
     oracle_max_steps = 4
     oracle_in_order = True
     template = ("First put {dragged_obj} into {base_obj} then put the object that was previously at its "

@@ -96,6 +96,7 @@ class NovelAdj(Task):
     id = "novel_adj"
     number = 6
     title = "Novel Concept Grounding (adjectives)"
+    version = 1
     oracle_max_steps = 3
     template = TEMPLATE
 

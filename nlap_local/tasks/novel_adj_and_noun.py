@@ -25,6 +25,7 @@ class NovelAdjAndNoun(NovelAdj):
     id = "novel_adj_and_noun"
     number = 8
     title = "Novel Concept Grounding (adjectives and nouns)"
+    version = 1
 
     def prompt_template(self, draw: Draw) -> str:
         n1, n2 = draw.sample(NOUNS, 2)

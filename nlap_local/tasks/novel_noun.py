@@ -22,6 +22,7 @@ class NovelNoun(VisualManipulation):
     id = "novel_noun"
     number = 7
     title = "Novel Concept Grounding (nouns)"
+    version = 1
     template = "This is a N1 {dragged_obj_1}. This is a N2 {base_obj}. Put a N1 into a N2."
     gray_images = True
     distractor_avoids_shapes = True

@@ -36,6 +36,7 @@ class PickInOrderThenRestore(Task):
     id = "pick_in_order_then_restore"
     number = 17
     title = "Memory (pick in order, then restore)"
+    version = 1
     oracle_max_steps = 4
     template = ("Put {dragged_obj} into {base_obj_1} then {base_obj_2}. Finally restore it into its original "
                 "container.")

@@ -25,6 +25,7 @@ class Rearrange(Task):
     id = "rearrange"
     number = 4
     title = "Visual Goal Reaching"
+    version = 1
     oracle_max_steps = 5
     template = "Rearrange to this {scene}."
     distractor_check = "at_end"

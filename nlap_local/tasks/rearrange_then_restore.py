@@ -22,6 +22,7 @@ class RearrangeThenRestore(Rearrange):
     id = "rearrange_then_restore"
     number = 5
     title = "Visual Goal Reaching (then restore)"
+    version = 1
     oracle_max_steps = 8
     template = "Rearrange objects to this setup {scene} and then restore."
 

@@ -25,6 +25,7 @@ class Rotate(Task):
     id = "rotate"
     number = 3
     title = "Rotate"
+    version = 1
     oracle_max_steps = 3
     template = "Rotate the {dragged_obj} {angle_in_degree} degrees."
     distractor_yaw = True

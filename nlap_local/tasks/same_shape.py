@@ -23,6 +23,7 @@ class SameShape(SameTexture):
     id = "same_shape"
     number = 15
     title = "Visual Reasoning (same profile)"
+    version = 1
     template = "Put all objects with the same profile as {base_obj} into it."
 
     def objects(self, draw: Draw, base: ObjectSpec) -> tuple[list[tuple[str, str]], tuple[str, str]]:

@@ -25,6 +25,7 @@ class SameTexture(Task):
     id = "same_texture"
     number = 14
     title = "Visual Reasoning (same texture)"
+    version = 1
     oracle_max_steps = 4
     template = "Put all objects with the same texture as {base_obj} into it."
 

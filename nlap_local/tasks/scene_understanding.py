@@ -27,6 +27,7 @@ class SceneUnderstanding(Task):
     id = "scene_understanding"
     number = 2
     title = "Scene Understanding"
+    version = 1
     oracle_max_steps = 3
     template = "Put the {dragged_texture} object in {scene} into the {base_texture} object."
 

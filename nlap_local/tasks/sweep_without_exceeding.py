@@ -29,6 +29,7 @@ class SweepWithoutExceeding(SweepTask):
     id = "sweep_without_exceeding"
     number = 12
     title = "Visual Constraint Satisfaction"
+    version = 1
     oracle_max_steps = 8
     template = "Sweep {det} {swept_obj} into {bounds} without exceeding {constraint}."
     verb = "exceeded"

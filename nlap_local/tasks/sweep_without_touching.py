@@ -30,6 +30,7 @@ class SweepWithoutTouching(SweepTask):
     id = "sweep_without_touching"
     number = 13
     title = "Visual Constraint Satisfaction (obstacle)"
+    version = 1
     oracle_max_steps = 14
     template = "Sweep {det} {swept_obj} into {bounds} without touching {constraint}."
     verb = "touched"

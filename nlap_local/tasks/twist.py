@@ -30,6 +30,7 @@ class Twist(Task):
     id = "twist"
     number = 9
     title = "Twist"
+    version = 1
     oracle_max_steps = 5
     template = TEMPLATE
     distractor_yaw = True

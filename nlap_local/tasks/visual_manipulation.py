@@ -22,6 +22,7 @@ class VisualManipulation(Task):
     id = "visual_manipulation"
     number = 1
     title = "Simple Object Manipulation"
+    version = 1
     oracle_max_steps = 3
     template = "Put the {dragged_obj_1} into the {base_obj}."
     gray_images = False

@@ -1,50 +1,46 @@
-"""Conformance over the task table x levels: determinism, prompts, success at build, the oracle solves it."""
+"""Conformance over the task registry with `check_task` (metadata, determinism, prompts, the oracle solves it)."""
 
 from __future__ import annotations
 
 import re
-from dataclasses import asdict
+from dataclasses import replace
 
 import pytest
 
 from nlap_local.tasks import TASK_IDS, get_task
-from nlap_local.tasks.pools import LEVEL_TASKS
-from nlap_local.tasks.spec import PLACEHOLDER, ImageSegment
+from nlap_local.tasks.base import Draw
+from nlap_local.tasks.check import CHECKS, check_task
+from nlap_local.tasks.rotate import Rotate
+from nlap_local.tasks.spec import EpisodeSpec
 
-ALL_PAIRS = [(t, lv) for lv in ("L1", "L2", "L3", "L4") for t in TASK_IDS if t in LEVEL_TASKS[lv]]
 ORACLE_SEEDS = (0, 1, 2)
 
 
-@pytest.mark.parametrize(("task", "level"), ALL_PAIRS)
-def test_same_seed_same_episode_and_seeds_differ(task: str, level: str) -> None:
-    t = get_task(task)
-    a, b = t.sample(7, level), t.sample(7, level)
-    assert a == b and asdict(a) == asdict(b)
-    others = [t.sample(s, level) for s in range(8, 12)]
-    assert any(o.objects != a.objects for o in others)
+@pytest.mark.parametrize("task", TASK_IDS)
+def test_every_task_passes_check_task(task: str) -> None:
+    report = check_task(task, seeds=ORACLE_SEEDS)
+    assert {r.check for r in report.results} == set(CHECKS)
+    assert {r.level for r in report.results if r.level} == set(get_task(task).levels)
+    assert report.ok, "\n".join(f"{r.check} {r.level} seed {r.seed}: {r.detail}" for r in report.failures)
 
 
-@pytest.mark.parametrize(("task", "level"), ALL_PAIRS)
-def test_prompt_placeholders_match_assets_and_name_real_objects(task: str, level: str) -> None:
-    t = get_task(task)
-    for seed in range(3):
-        spec = t.sample(seed, level)
-        prompt = spec.prompt
-        tokens = set(PLACEHOLDER.findall(prompt.text))
-        assert tokens == {a.name for a in prompt.assets}
-        assert "{" not in PLACEHOLDER.sub("", prompt.text) and "}" not in PLACEHOLDER.sub("", prompt.text)
-        assert [s.name for s in prompt.segments if isinstance(s, ImageSegment)] == PLACEHOLDER.findall(prompt.text)
-        keys = {o.key for o in spec.objects}
-        for asset in prompt.assets:
-            assert asset.kind in ("object", "scene")
-            assert len(asset.objects) == 1 if asset.kind == "object" else len(asset.objects) >= 1
-            for obj in asset.objects:
-                assert obj.key in keys or obj.key.startswith("prompt_"), (asset.name, obj.key)
-        for goal in spec.goals:
-            assert goal.obj in keys
-            assert all(tg.of is None or tg.of in keys for tg in goal.targets)
-        assert set(spec.distractors) <= keys
-        assert spec.step_budget == t.oracle_max_steps + 2
+class _Broken(Rotate):
+    """Rotate with a wrong version and a prompt whose placeholder has no asset."""
+
+    version = 0
+
+    def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
+        spec = super().generate(draw, seed)
+        return replace(spec, prompt=replace(spec.prompt, text=spec.prompt.text + " Then {missing}."))
+
+
+def test_check_task_reports_what_is_wrong() -> None:
+    report = check_task(_Broken(), levels=["L1", "L4"], seeds=(0,), simulate=False)
+    messages = {(r.check, r.level): r.detail for r in report.failures}
+    assert "version must be an integer >= 1, not 0" in messages[("metadata", None)]
+    assert "placeholders ['dragged_obj', 'missing'] but assets ['dragged_obj']" in messages[("prompt", "L1")]
+    assert "does not exist at L4" in messages[("metadata", "L4")]
+    assert not report.ok and ("oracle", "L1") not in messages
 
 
 def test_prompt_templates_verbatim() -> None:
@@ -64,18 +60,6 @@ def test_prompt_templates_verbatim() -> None:
     noun = texts["novel_noun"]
     assert re.fullmatch(r"This is a (\w+) \{(dragged_obj_1|base_obj)\}\. This is a (\w+) \{(dragged_obj_1|base_obj)\}\. "
                         r"Put a (\w+) into a (\w+)\.", noun)
-
-
-@pytest.mark.parametrize(("task", "level"), ALL_PAIRS)
-def test_not_done_at_build_and_the_oracle_succeeds(task: str, level: str) -> None:
-    t = get_task(task)
-    for seed in ORACLE_SEEDS:
-        spec = t.sample(seed, level)
-        with t.build(spec) as episode:
-            assert not episode.result.success and not episode.result.failure, episode.result
-            actions = episode.run_oracle()
-            assert episode.result.success, (seed, episode.result)
-            assert 1 <= len(actions) <= spec.step_budget
 
 
 def test_prompt_assets_render_with_body_maps() -> None:

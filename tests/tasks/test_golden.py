@@ -1,41 +1,44 @@
-"""Golden episodes: seed 0 of every task x level must keep its objects and prompt unless changed on purpose.
+"""Golden episodes: every task's sampled episodes stay as recorded unless its version is bumped.
 
-Regenerate after a deliberate change of the generators (or of the sim's vocabulary sizes) with
-`NLAP_REGEN_FIXTURES=1 pytest tests/tasks/test_golden.py` and review the diff.
+The file is written only by `make golden` (never by a test); after a deliberate change of a generator,
+bump the task's `version`, run `make golden` and review `git diff fixtures/tasks/`.
 """
 
 from __future__ import annotations
 
+import copy
 import json
-import os
 from pathlib import Path
 
-from nlap_local.tasks import TASK_IDS, get_task
-from nlap_local.tasks.pools import LEVEL_TASKS
+from nlap_local.tasks.golden import GOLDEN_SEEDS, golden, problems
 
 GOLDEN = Path(__file__).resolve().parents[2] / "fixtures" / "tasks" / "golden_episodes.json"
 
 
-def summary() -> dict[str, object]:
-    out: dict[str, object] = {}
-    for level in ("L1", "L2", "L3", "L4"):
-        for task in TASK_IDS:
-            if task not in LEVEL_TASKS[level]:
-                continue
-            spec = get_task(task).sample(0, level)
-            out[f"{task}/{level}"] = {
-                "prompt": spec.prompt.text,
-                "objects": [[o.key, o.shape, o.texture, round(o.pose.x, 4), round(o.pose.y, 4)] for o in spec.objects],
-                "assets": [[a.name, a.kind, [[o.shape, o.texture] for o in a.objects]] for a in spec.prompt.assets],
-                "goals": len(spec.goals),
-            }
-    return out
+def test_every_task_episode_matches_the_golden_file_at_its_version() -> None:
+    found = problems(json.loads(GOLDEN.read_text(encoding="utf-8")), golden())
+    assert not found, "\n".join(found)
 
 
-def test_seed_zero_episodes_match_the_golden_file() -> None:
-    current = summary()
-    if os.environ.get("NLAP_REGEN_FIXTURES"):
-        GOLDEN.write_text(json.dumps(current, indent=1) + "\n")
-    golden = json.loads(GOLDEN.read_text())
-    changed = sorted(k for k in current if current[k] != golden.get(k))
-    assert not changed, f"episodes changed for {changed}; see this file's docstring to regenerate"
+def test_the_golden_file_covers_whole_episodes() -> None:
+    stored = json.loads(GOLDEN.read_text(encoding="utf-8"))
+    episode = stored["novel_adj"]["episodes"][f"L1/seed{GOLDEN_SEEDS[0]}"]
+    assert {"objects", "prompt", "goals", "distractors", "params", "step_budget"} <= set(episode)
+    obj = episode["objects"][0]
+    assert {"pose", "size", "scale", "fixed", "texture"} <= set(obj) and "yaw" in obj["pose"]
+    goal = episode["goals"][0]
+    assert goal["targets"] and "eps" in goal
+
+
+def test_a_changed_episode_needs_a_version_bump_and_a_bump_needs_make_golden() -> None:
+    stored = {"rotate": {"version": 1, "episodes": {"L1/seed0": {"params": [["angle", 30]]}}}}
+    moved = copy.deepcopy(stored)
+    moved["rotate"]["episodes"]["L1/seed0"]["params"] = [["angle", 60]]
+    assert problems(stored, copy.deepcopy(stored)) == []
+    [same_version] = problems(stored, moved)
+    assert "L1/seed0 changed but its version is still 1: bump" in same_version
+    moved["rotate"]["version"] = 2
+    [bumped] = problems(stored, moved)
+    assert "version 1 -> 2: run `make golden`" in bumped
+    assert "not in the golden file" in problems({}, stored)[0]
+    assert "not a task any more" in problems(stored, {})[0]
