@@ -45,7 +45,7 @@ def test_every_shipped_entry_parses_and_is_consistent() -> None:
     for entry in catalog.values():
         assert entry.catalog_path.stem == entry.id
         assert entry.size > 1_000_000 and len(entry.sha256) == 64
-        assert entry.decoding.temperature == 0.0 and entry.decoding.repeat_penalty == 1.0
+        assert entry.decoding.temperature == 0.0 and entry.decoding.max_tokens == 1024
         assert isinstance(entry.sources[0], PypiSource)
     # the base Gemma GGUF has no template of its own, so its entry must name one
     gemma = catalog["gemma3-270m-q4_k_m"]
@@ -81,6 +81,8 @@ def test_missing_field_is_named(tmp_path: Path) -> None:
         (('sha256 = "' + SHA, 'sha256 = "abc'), "64 lower-case hex"),
         (("size = 10", 'size = "10"'), "must be an integer"),
         (('backends = ["llama_cpp"]', 'backends = ["llamacpp"]'), "unknown backend 'llamacpp'"),
+        (('backends = ["llama_cpp"]', 'backends = ["scripted"]'), "unknown backend 'scripted'; known: llama_cpp, "
+                                                                  "transformers, openai_http"),
         (('kind = "path"', 'kind = "ftp"'), "known source kinds"),
         (('id = "tiny"', 'id = "other"'), "they must agree"),
         (('file = "tiny.gguf"', 'file = "../x.gguf"'), "plain file name"),

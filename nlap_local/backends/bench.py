@@ -12,7 +12,7 @@ from typing import Any
 
 from nlap_local.backends.constraint import OutputConstraint
 from nlap_local.backends.options import LocalOptions
-from nlap_local.backends.protocol import Completion, GenerationRequest, Sampling
+from nlap_local.backends.protocol import Completion, GenerationRequest, LocalBackend, Sampling
 
 SYSTEM = (
     "You are the planner of a robot arm above a table seen from the front camera (x 0-2048 left to right, "
@@ -47,7 +47,7 @@ def plan_schema(ids: list[int], max_actions: int = 3) -> dict[str, Any]:
             "properties": {"actions": {"type": "array", "items": action, "minItems": 1, "maxItems": max_actions}}}
 
 
-def _run(backend: Any, scene: str, constraint: OutputConstraint | None, tokens: int, fresh: bool) -> Completion:
+def _run(backend: LocalBackend, scene: str, constraint: OutputConstraint | None, tokens: int, fresh: bool) -> Completion:
     if fresh:
         backend.reset()
     request = GenerationRequest.chat(scene, system=SYSTEM, constraint=constraint, sampling=Sampling(max_tokens=tokens))
@@ -57,17 +57,17 @@ def _run(backend: Any, scene: str, constraint: OutputConstraint | None, tokens: 
 def measure(model_id: str, backend_name: str, tokens: int, repeats: int) -> dict[str, Any]:
     """Load, warm up, then time free and constrained generation (with fast-forward where the backend has
     it, and one step per token) and a prefix-reusing request."""
-    from nlap_local.backends.factory import load_backend
+    from nlap_local.backends.factory import load_local_backend
 
     start = time.perf_counter()
-    backend: Any = load_backend(model_id, backend_name, options=LocalOptions())
+    backend = load_local_backend(model_id, backend_name, options=LocalOptions())
     load_s = time.perf_counter() - start
     constraint = OutputConstraint.from_schema(plan_schema([3, 5, 7]), name="plan")
     _run(backend, SCENES[0], constraint, 8, fresh=True)  # builds the llguidance tokenizer and grammar
     free = [_run(backend, SCENES[0], None, tokens, fresh=True) for _ in range(repeats)]
     constrained = [_run(backend, SCENES[0], constraint, tokens, fresh=True) for _ in range(repeats)]
     stepwise = None
-    if getattr(backend, "fast_forward", False):  # the grammar's masking cost alone: one step per token
+    if backend.capabilities.fast_forward and backend.fast_forward:  # the masks' cost alone: one step per token
         backend.fast_forward = False
         runs = [_run(backend, SCENES[0], constraint, tokens, fresh=True) for _ in range(repeats)]
         backend.fast_forward = True
@@ -77,7 +77,8 @@ def measure(model_id: str, backend_name: str, tokens: int, repeats: int) -> dict
     cons_decode = statistics.median(c.decode_tokens_per_second for c in constrained)
     backend.close()
     return {
-        "model": model_id, "backend": backend_name, "threads": getattr(backend, "threads", None),
+        "model": model_id, "backend": backend.name, "threads": backend.threads,
+        "capabilities": backend.capabilities.to_dict(),
         "load_s": round(load_s, 2), "prompt_tokens": free[0].prompt_tokens,
         "prefill_tok_s": round(statistics.median(c.prefill_tokens_per_second for c in free), 1),
         "decode_free_tok_s": round(free_decode, 1),

@@ -7,12 +7,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from nlap_local.backends.ids import CATALOG_BACKENDS
 from nlap_local.core.errors import ConfigError
 from nlap_local.core.paths import data_dir, nlap_home
 from nlap_local.core.registry import unknown_name
 from nlap_local.core.tomlfile import TableReader, load_toml
 
-BACKENDS = ("llama_cpp", "transformers", "openai_http")
 SHA256 = re.compile(r"^[0-9a-f]{64}$")
 ID = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
 
@@ -66,12 +66,13 @@ class ChatTemplate:
 
 @dataclass(frozen=True)
 class Decoding:
-    """Default decoding settings; greedy unless an entry or the user says otherwise."""
+    """A model's default decoding settings, the bottom layer of `eval.decoding.merge` (a sweep's
+    [decoding] and the command line override them); greedy unless an entry or the user says otherwise.
+    There is no repetition penalty: no backend of the kit applies one."""
 
     temperature: float = 0.0
     top_p: float = 1.0
     top_k: int = 0
-    repeat_penalty: float = 1.0
     max_tokens: int = 1024
     seed: int = 0
 
@@ -104,7 +105,7 @@ class ModelEntry:
 
 TOP_KEYS = ("id", "name", "description", "backends", "architecture", "file", "sha256", "size",
             "context_length", "license", "instruction_tuned", "chat_template", "decoding", "sources")
-DECODING_KEYS = ("temperature", "top_p", "top_k", "repeat_penalty", "max_tokens", "seed")
+DECODING_KEYS = ("temperature", "top_p", "top_k", "max_tokens", "seed")
 TEMPLATE_KEYS = ("source", "text", "bos_token", "eos_token")
 
 
@@ -120,8 +121,8 @@ def parse_entry(path: Path) -> ModelEntry:
         raise top.fail("id", f"is {model_id!r} but the file is named {path.name}; they must agree")
     backends = tuple(top.get("backends", list, required=True))
     for backend in backends:
-        if backend not in BACKENDS:
-            raise top.fail("backends", f"names unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
+        if backend not in CATALOG_BACKENDS:
+            raise top.fail("backends", f"names unknown backend {backend!r}; known: {', '.join(CATALOG_BACKENDS)}")
     sha = top.get("sha256", str, required=True)
     if not SHA256.match(sha):
         raise top.fail("sha256", "must be 64 lower-case hex digits")
@@ -174,6 +175,9 @@ def _chat_template(top: TableReader) -> ChatTemplate:
 
 def _decoding(top: TableReader) -> Decoding:
     table = top.sub("decoding", top.get("decoding", dict, {}))
+    if "repeat_penalty" in table.data:
+        raise table.fail("repeat_penalty", "is not supported: no backend of the kit applies a repetition penalty "
+                         "(remove the line)")
     table.check_keys(DECODING_KEYS)
     defaults = Decoding()
     values: dict[str, Any] = {}
@@ -183,9 +187,14 @@ def _decoding(top: TableReader) -> Decoding:
         values[key] = table.get(key, kind, default)
     if values["max_tokens"] <= 0:
         raise table.fail("max_tokens", "must be positive")
+    if values["temperature"] < 0:
+        raise table.fail("temperature", "must be >= 0")
+    if not 0 < values["top_p"] <= 1:
+        raise table.fail("top_p", "must be in (0, 1]")
+    if values["top_k"] < 0:
+        raise table.fail("top_k", "must be >= 0 (0: no top-k cut)")
     return Decoding(temperature=float(values["temperature"]), top_p=float(values["top_p"]),
-                    top_k=values["top_k"], repeat_penalty=float(values["repeat_penalty"]),
-                    max_tokens=values["max_tokens"], seed=values["seed"])
+                    top_k=values["top_k"], max_tokens=values["max_tokens"], seed=values["seed"])
 
 
 def _source(top: TableReader, index: int, raw: Any) -> Source:

@@ -1,4 +1,4 @@
-"""Builds a backend for a catalog model: a lazy table of backend classes and one `load_backend` call."""
+"""Builds a backend for a catalog model: `load_backend` (any catalog backend) and `load_local_backend`."""
 
 from __future__ import annotations
 
@@ -6,17 +6,10 @@ from typing import Any
 
 from nlap_local.backends.catalog import DEFAULT_MODEL, ModelEntry, get_entry
 from nlap_local.backends.errors import BackendError
+from nlap_local.backends.ids import BACKENDS, LOCAL_BACKENDS, RUNS
 from nlap_local.backends.modelcheck import check_model_file, explain_llama_failure
 from nlap_local.backends.options import LocalOptions
-from nlap_local.backends.protocol import Backend
-from nlap_local.core.registry import LazyRegistry
-
-BACKENDS = LazyRegistry("backend", {
-    "llama_cpp": "nlap_local.backends.llamacpp:LlamaCppBackend",
-    "transformers": "nlap_local.backends.hf:TransformersBackend",
-    "openai_http": "nlap_local.backends.openai_http:OpenAIHttpBackend",
-    "scripted": "nlap_local.backends.scripted:ScriptedBackend",
-}, aliases={"llama": "llama_cpp", "hf": "transformers", "http": "openai_http", "openai": "openai_http"})
+from nlap_local.backends.protocol import Backend, LocalBackend, LocalBackendClass
 
 
 def load_backend(model_id: str | None = None, backend: str | None = None, *,
@@ -36,15 +29,29 @@ def load_backend(model_id: str | None = None, backend: str | None = None, *,
 
         config = http or HttpConfig.from_env(os.environ.get("NLAP_OPENAI_MODEL") or entry.id)
         return OpenAIHttpBackend(config, entry.id, entry.sha256)
+    return _load_local(entry, name, options)
+
+
+def load_local_backend(model_id: str | None = None, backend: str | None = None, *,
+                       options: LocalOptions | None = None) -> LocalBackend:
+    """Like `load_backend`, for a backend that runs the model in this process (ids.LOCAL_BACKENDS)."""
+    entry = get_entry(model_id or DEFAULT_MODEL)
+    name = _backend_name(entry, backend)
+    if name not in LOCAL_BACKENDS:
+        raise BackendError(f"The {name} backend does not run a model in this process; local backends are "
+                           f"{', '.join(LOCAL_BACKENDS)}.")
+    return _load_local(entry, name, options)
+
+
+def _load_local(entry: ModelEntry, name: str, options: LocalOptions | None) -> LocalBackend:
     path = check_model_file(entry, name)  # a wrong file is refused here, before any loader opens it
-    cls = BACKENDS.load(name)
+    cls: LocalBackendClass = BACKENDS.load(name)
     try:
-        backend_object: Backend = cls.from_entry(entry, options)
+        return cls.from_entry(entry, options)
     except BackendError as exc:
         if name == "llama_cpp" and path is not None and isinstance(exc.__cause__, ValueError | RuntimeError):
             raise explain_llama_failure(entry, path) from exc
         raise
-    return backend_object
 
 
 def check_model(model_id: str, backend: str | None = None) -> None:
@@ -55,9 +62,9 @@ def check_model(model_id: str, backend: str | None = None) -> None:
 
 def _backend_name(entry: ModelEntry, backend: str | None) -> str:
     name = BACKENDS.canonical(backend or entry.backends[0])
-    if name == "scripted":
+    if RUNS[name] == "script":
         raise BackendError("The scripted backend is built directly: ScriptedBackend(replies).")
-    if name != "openai_http" and name not in entry.backends:  # any catalog model may sit behind a server
+    if RUNS[name] != "server" and name not in entry.backends:  # any catalog model may sit behind a server
         raise BackendError(f"Model '{entry.id}' does not run on the {name} backend; it lists "
                            f"{', '.join(entry.backends)}.")
     return name

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from nlap_local.backends.capabilities import Capabilities
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.chat import ChatFormat, chat_format_for
 from nlap_local.backends.constraint import OutputConstraint
@@ -14,7 +15,12 @@ from nlap_local.backends.decode_loop import StepResult, TextCollector, finish_co
 from nlap_local.backends.errors import BackendError
 from nlap_local.backends.guidance import MaskerCache, TokenMasker, require_llguidance
 from nlap_local.backends.options import LocalOptions
-from nlap_local.backends.protocol import Completion, GenerationRequest, common_prefix_length
+from nlap_local.backends.protocol import (
+    Completion,
+    GenerationRequest,
+    LocalBackendClass,
+    common_prefix_length,
+)
 from nlap_local.backends.sampling import TokenPicker
 from nlap_local.core.errors import MissingExtraError
 
@@ -32,6 +38,8 @@ class TransformersBackend:
     """A causal LM in float32 on CPU. Keeps the KV cache of the last request for prefix reuse."""
 
     name = "transformers"
+    capabilities = Capabilities(constraint="llguidance", free_reasoning=True, prefix_reuse=True, token_ids=True,
+                                deterministic=True, seeded_sampling=True)
 
     def __init__(self, folder: Path, model_id: str, model_sha256: str, chat_format: ChatFormat | None,
                  options: LocalOptions | None = None) -> None:
@@ -154,6 +162,20 @@ class TransformersBackend:
         """Forget the KV cache (the next prompt is evaluated in full)."""
         self._cache, self._fed = None, []
 
+    @property
+    def fast_forward(self) -> bool:
+        """Always off: this loop takes one step per token, forced or not (capabilities.fast_forward is False)."""
+        return False
+
+    @fast_forward.setter
+    def fast_forward(self, on: bool) -> None:
+        if on:
+            raise BackendError("The transformers backend cannot decode forced tokens as one batch (fast-forward).",
+                               hint="Check backend.capabilities.fast_forward before turning it on.")
+
     def close(self) -> None:
         """Drop the model."""
         self._cache = self._model = None
+
+
+_DECLARED: LocalBackendClass = TransformersBackend  # mypy checks the class against the declared surface here

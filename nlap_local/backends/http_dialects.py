@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
+from nlap_local.backends.capabilities import CONSTRAINT_MODES, ConstraintMode
 from nlap_local.backends.constraint import OutputConstraint
 from nlap_local.backends.errors import ConstraintError
 
@@ -26,6 +27,13 @@ def check_dialect(dialect: str) -> str:
 
         raise unknown_name("constraint dialect", dialect, DIALECTS)
     return dialect
+
+
+def constraint_mode(dialect: str) -> ConstraintMode:
+    """The capability a dialect gives: each dialect is also the name of its constraint mode."""
+    if check_dialect(dialect) not in CONSTRAINT_MODES:
+        raise AssertionError(f"dialect {dialect!r} has no constraint mode in capabilities.CONSTRAINT_MODES")
+    return cast(ConstraintMode, dialect)
 
 
 def constraint_fields(dialect: str, constraint: OutputConstraint | None) -> dict[str, Any]:

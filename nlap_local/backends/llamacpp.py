@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from nlap_local.backends.capabilities import Capabilities
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.chat import ChatFormat, chat_format_for
 from nlap_local.backends.constraint import OutputConstraint
@@ -13,7 +14,12 @@ from nlap_local.backends.decode_loop import StepResult, TextCollector, finish_co
 from nlap_local.backends.errors import BackendError
 from nlap_local.backends.guidance import MaskerCache, TokenMasker, require_llguidance
 from nlap_local.backends.options import LocalOptions
-from nlap_local.backends.protocol import Completion, GenerationRequest, common_prefix_length
+from nlap_local.backends.protocol import (
+    Completion,
+    GenerationRequest,
+    LocalBackendClass,
+    common_prefix_length,
+)
 from nlap_local.backends.sampling import TokenPicker
 from nlap_local.core.errors import MissingExtraError
 
@@ -30,6 +36,8 @@ class LlamaCppBackend:
     """A GGUF model in llama-cpp-python. One instance holds one model; calls are sequential."""
 
     name = "llama_cpp"
+    capabilities = Capabilities(constraint="llguidance", free_reasoning=True, prefix_reuse=True, token_ids=True,
+                                deterministic=True, seeded_sampling=True, fast_forward=True)
 
     def __init__(self, entry: ModelEntry, path: Path, options: LocalOptions | None = None) -> None:
         options = options or LocalOptions()
@@ -164,6 +172,9 @@ class LlamaCppBackend:
         llm, self._llm = self._llm, None
         if llm is not None:
             llm.close()
+
+
+_DECLARED: LocalBackendClass = LlamaCppBackend  # mypy checks the class against the declared surface here
 
 
 class LlamaTokenizer:

@@ -10,9 +10,8 @@ from pathlib import Path
 
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.errors import BackendError
+from nlap_local.backends.ids import LOCAL_BACKENDS
 from nlap_local.core.errors import ConfigError
-
-LOCAL_BACKENDS = ("llama_cpp", "transformers")
 
 
 def check_model_file(entry: ModelEntry, backend: str) -> Path | None:

@@ -12,9 +12,10 @@ import urllib.request
 from dataclasses import dataclass, field
 from typing import Any
 
+from nlap_local.backends.capabilities import Capabilities
 from nlap_local.backends.errors import BackendError, HttpBackendError
 from nlap_local.backends.http_deadline import MAX_BODY, Deadline, read_capped, retry_after
-from nlap_local.backends.http_dialects import LLAMA_FAMILY, check_dialect, constraint_fields
+from nlap_local.backends.http_dialects import LLAMA_FAMILY, check_dialect, constraint_fields, constraint_mode
 from nlap_local.backends.protocol import Completion, GenerationRequest
 
 ENV_PREFIX = "NLAP_OPENAI_"
@@ -66,6 +67,13 @@ class OpenAIHttpBackend:
         self.config = config
         self.model_id = model_id or config.model
         self.model_sha256 = model_sha256
+
+    @property
+    def capabilities(self) -> Capabilities:
+        """The configured dialect's constraint mode. Prefix reuse, determinism and seeds are the server's
+        business (the counts are what it reports), so none of them is promised here."""
+        dialect = self.config.dialect
+        return Capabilities(constraint=constraint_mode(dialect), free_reasoning=dialect == "gbnf")
 
     def body(self, request: GenerationRequest) -> dict[str, Any]:
         """The JSON body sent for `request` (the constraint in this server's dialect)."""

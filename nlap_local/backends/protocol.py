@@ -7,7 +7,10 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
+from nlap_local.backends.capabilities import Capabilities
+from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.constraint import OutputConstraint, ParsedOutput
+from nlap_local.backends.options import LocalOptions
 
 ROLES = ("system", "user", "assistant")
 
@@ -122,15 +125,53 @@ class Completion:
 
 @runtime_checkable
 class Backend(Protocol):
-    """Anything that turns a request into a completion. Backends know nothing of scenes or tasks."""
+    """Anything that turns a request into a completion. Backends know nothing of scenes or tasks.
 
-    name: str  # "llama_cpp" | "transformers" | "openai_http" | "scripted"
+    `check_backend(backend)` (backends/check.py) runs the conformance checks on an implementation.
+    """
+
+    name: str  # one of ids.BACKEND_IDS for the kit's own backends
     model_id: str
     model_sha256: str  # of the weights file; "" when unknown (a remote server)
 
+    @property
+    def capabilities(self) -> Capabilities:
+        """What this backend can do (a class attribute where it is fixed, a property where config decides)."""
+        ...
+
     def generate(self, request: GenerationRequest) -> Completion: ...
 
-    def close(self) -> None: ...
+    def close(self) -> None:
+        """Free what the backend holds; calling it again does nothing."""
+        ...
+
+
+@runtime_checkable
+class LocalBackend(Backend, Protocol):
+    """A backend that runs a model in this process: its tokenizer, KV state and threads are reachable."""
+
+    fast_forward: bool  # decode tokens the grammar forces as one batch; True only where capabilities allow
+
+    @property
+    def threads(self) -> int:
+        """Threads the model runs with."""
+        ...
+
+    def tokenize_prompt(self, request: GenerationRequest) -> list[int]:
+        """The prompt tokens `generate` would evaluate for `request`."""
+        ...
+
+    def reset(self) -> None:
+        """Forget the KV state: the next prompt is evaluated in full."""
+        ...
+
+
+class LocalBackendClass(Protocol):
+    """A local backend class: built from a catalog entry whose verified file is in the cache."""
+
+    def from_entry(self, entry: ModelEntry, options: LocalOptions | None = None) -> LocalBackend:
+        """Load `entry`'s model (a classmethod on the class)."""
+        ...
 
 
 def prefix_order(requests: Sequence[GenerationRequest]) -> list[int]:

@@ -9,6 +9,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from nlap_local import __version__
+from nlap_local.backends.capabilities import Capabilities
 from nlap_local.backends.errors import ReplayMissError
 from nlap_local.backends.protocol import Backend, Completion, GenerationRequest
 from nlap_local.core.hashing import sha256_text
@@ -30,12 +31,14 @@ class ReplayBackend:
     `replayed=True` and their original timings.
 
     In "replay" mode no inner backend is needed: give `backend_name`, `model_id` and `model_sha256` of
-    the recording instead, so the keys match without loading a model.
+    the recording instead, so the keys match without loading a model. `capabilities` defaults to the inner
+    backend's; without an inner one, give the recording backend's if you know them (else only determinism
+    is claimed: a request always gets its stored completion).
     """
 
     def __init__(self, inner: Backend | None, folder: Path | None = None, mode: str = "auto", *,
                  backend_name: str | None = None, model_id: str | None = None,
-                 model_sha256: str | None = None) -> None:
+                 model_sha256: str | None = None, capabilities: Capabilities | None = None) -> None:
         if mode not in MODES:
             raise ValueError(f"replay mode must be one of {MODES}")
         if inner is None and (mode != "replay" or backend_name is None or model_id is None):
@@ -46,6 +49,14 @@ class ReplayBackend:
         self.name = backend_name or (inner.name if inner else "")
         self.model_id = model_id or (inner.model_id if inner else "")
         self.model_sha256 = model_sha256 if model_sha256 is not None else (inner.model_sha256 if inner else "")
+        self._capabilities = capabilities
+
+    @property
+    def capabilities(self) -> Capabilities:
+        """Those given when built, else the inner backend's, else determinism alone."""
+        if self._capabilities is not None:
+            return self._capabilities
+        return self.inner.capabilities if self.inner is not None else Capabilities(deterministic=True)
 
     def path_for(self, request: GenerationRequest) -> Path:
         """The file that holds (or would hold) the completion for `request`."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+from nlap_local.backends.capabilities import Capabilities
 from nlap_local.backends.errors import BackendError
 from nlap_local.backends.protocol import Completion, GenerationRequest
 
@@ -14,7 +15,8 @@ class ScriptedBackend:
     """Answers from a script. Token counts are whitespace-separated words (there is no tokenizer).
 
     Replies are validated against the request's constraint like any backend's, so a scripted planner
-    test sees the same `parsed` / `validation_error` fields a model would produce.
+    test sees the same `parsed` / `validation_error` fields a model would produce. Nothing enforces the
+    constraint; a callable is taken to be a function of the request, so it counts as deterministic.
     """
 
     name = "scripted"
@@ -27,6 +29,8 @@ class ScriptedBackend:
         self._cycle = cycle
         self._next = 0
         self.requests: list[GenerationRequest] = []  # what was asked, for assertions
+        same_every_time = callable(replies) or (cycle and len(set(replies)) == 1)
+        self.capabilities = Capabilities(constraint="none", deterministic=same_every_time)
 
     def generate(self, request: GenerationRequest) -> Completion:
         """The next scripted reply (or the callable's answer), validated."""

@@ -26,7 +26,6 @@ PLAN: list[tuple[str, list[str]]] = [
     ("reuse", []),
     ("fuzz", []),
 ]
-PACKAGES = ("llama-cpp-python", "llguidance", "pybullet", "numpy", "torch", "transformers")
 
 
 @click.command("all")
@@ -90,9 +89,8 @@ def _document(sections: list[str]) -> str:
 
 
 def _machine() -> dict[str, str]:
-    from importlib import metadata
-
     from nlap_local import __version__
+    from nlap_local.core.packages import package_versions
     from nlap_local.eval.runner import provenance
 
     revision = provenance()["git_revision"]
@@ -109,12 +107,7 @@ def _machine() -> dict[str, str]:
         memory = f"{os.sysconf('SC_PAGE_SIZE') * os.sysconf('SC_PHYS_PAGES') / 2**30:.1f} GiB"
     except (ValueError, OSError):
         memory = "unknown"
-    versions = []
-    for package in PACKAGES:
-        try:
-            versions.append(f"{package} {metadata.version(package)}")
-        except metadata.PackageNotFoundError:
-            continue
+    versions = [f"{name} {version}" for name, version in package_versions().items()]
     return {"date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"), "nproc": str(os.cpu_count()),
             "usable cores": str(len(os.sched_getaffinity(0))) if hasattr(os, "sched_getaffinity") else "?",
             "CPU": cpu, "memory": memory, "OS": platform.platform(), "Python": platform.python_version(),

@@ -8,15 +8,14 @@ import sys
 
 import click
 
+from nlap_local.backends.ids import LOCAL_BACKENDS
 from nlap_local.cli.output import emit_json, emit_table, json_option
 from nlap_local.core.progress import note
-
-LOCAL = ("llama_cpp", "transformers")
 
 
 @click.command("backends")
 @click.option("--model", "models", multiple=True, help="Catalog ids (default: every cached model).")
-@click.option("--backend", "backends", multiple=True, type=click.Choice(LOCAL), help="Default: both local ones.")
+@click.option("--backend", "backends", multiple=True, type=click.Choice(LOCAL_BACKENDS), help="Default: every local one.")
 @click.option("--tokens", default=96, show_default=True, help="Tokens to generate per run.")
 @click.option("--repeats", default=3, show_default=True, help="Runs per setting (the median is shown).")
 @json_option
@@ -36,7 +35,7 @@ def backends(models: tuple[str, ...], backends: tuple[str, ...], tokens: int, re
         e for e in load_catalog().values() if fetch.cache_state(e).status == "verified"]
     rows = []
     for entry in entries:
-        for backend in backends or LOCAL:
+        for backend in backends or LOCAL_BACKENDS:
             if backend not in entry.backends:
                 continue
             note(f"bench {entry.id} on {backend}")

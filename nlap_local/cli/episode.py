@@ -28,15 +28,25 @@ PERFECT_NAMES = (PERFECT, "perfect_text", "perfect")
 @click.option("--reasoning-mode", type=click.Choice(["field", "prefix"]), default=None,
               help="Reasoning as the first JSON field, or free text before the JSON (default: the condition's).")
 @click.option("--describer", default="ground_truth", show_default=True, help="Describer name.")
-@click.option("--max-tokens", type=click.IntRange(16, 8192), default=1024, show_default=True)
+@click.option("--max-tokens", type=click.IntRange(1, 32768), default=None,
+              help="Completion token limit (default: the model's catalog [decoding]).")
+@click.option("--temperature", type=click.FloatRange(0), default=None, help="Sampling temperature; 0 is greedy.")
+@click.option("--top-p", type=click.FloatRange(0, 1, min_open=True), default=None, help="Nucleus sampling mass.")
+@click.option("--top-k", type=click.IntRange(0), default=None, help="Top-k cut (0: none).")
+@click.option("--sampling-seed", type=click.IntRange(0), default=None, help="Seed of the sampler (temperature > 0).")
 @click.option("--save", "save_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Folder for a JSON transcript and a GIF (top view before and after each action).")
 @json_option
 def episode(task_name: str, seed: int, level: str | None, model_id: str | None, backend: str | None,
-            condition: str, example: str | None, reasoning_mode: str | None, describer: str, max_tokens: int,
-            save_dir: Path | None, as_json: bool) -> None:
-    """Run one episode: describe the scene, prompt the model, parse and map its plan, execute it."""
-    from nlap_local.backends.protocol import Sampling
+            condition: str, example: str | None, reasoning_mode: str | None, describer: str,
+            max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
+            sampling_seed: int | None, save_dir: Path | None, as_json: bool) -> None:
+    """Run one episode: describe the scene, prompt the model, parse and map its plan, execute it.
+
+    Decoding settings start from the model's catalog [decoding]; the flags override them.
+    """
+    from nlap_local.backends.catalog import DEFAULT_MODEL
+    from nlap_local.eval.decoding import merge
     from nlap_local.policy.planner import PlannerConfig
     from nlap_local.policy.prompts import load_condition
     from nlap_local.policy.rollout import run_episode
@@ -46,7 +56,10 @@ def episode(task_name: str, seed: int, level: str | None, model_id: str | None, 
     load_condition(condition)  # a wrong name fails before any model loads
     if example not in (None, "same_task"):
         canonical(example)
-    config = PlannerConfig(condition, example, reasoning_mode, Sampling(max_tokens=max_tokens))
+    sampling = merge(None if model_id in PERFECT_NAMES else model_id or DEFAULT_MODEL,
+                     {"max_tokens": max_tokens, "temperature": temperature, "top_p": top_p, "top_k": top_k,
+                      "seed": sampling_seed})
+    config = PlannerConfig(condition, example, reasoning_mode, sampling)
     model = _backend(model_id, backend)
     try:
         run = run_episode(task, level.upper() if level else None, seed, model, config, describer=describer,

@@ -24,10 +24,11 @@ def _config(config_path: Path | None, resume: Path | None, flags: dict[str, Any]
     from nlap_local.eval.run import load_run_config
     from nlap_local.eval.sweep import SweepConfig, load_sweep, validate
 
-    if resume is not None:
-        return load_run_config(resume), resume
-    config = load_sweep(config_path) if config_path else SweepConfig(tasks=("paper",))
     given = {k: v for k, v in flags.items() if v not in (None, ())}
+    if resume is not None:  # flags change the saved sweep; a change of settings is then caught per cell
+        saved = load_run_config(resume)
+        return (validate(replace(saved, **given)) if given else saved), resume
+    config = load_sweep(config_path) if config_path else SweepConfig(tasks=("paper",))
     return (validate(replace(config, **given)) if given or not config_path else config), None
 
 
@@ -57,13 +58,21 @@ def _default_out(config: Any) -> Path:
 @click.option("--condition", "conditions", multiple=True, help="Prompt condition: cot, no_cot, zero_shot.")
 @click.option("--describer", "describers", multiple=True, help="Describer: ground_truth, noisy.")
 @click.option("--backend", default=None, help="Backend for the models (default: each catalog entry's first).")
-@click.option("--max-tokens", type=click.IntRange(16, 8192), default=None, help="Completion token limit.")
+@click.option("--max-tokens", type=click.IntRange(1, 32768), default=None,
+              help="Completion token limit (default: each model's catalog [decoding], then the sweep's).")
+@click.option("--temperature", type=click.FloatRange(0), default=None, help="Sampling temperature; 0 is greedy.")
+@click.option("--top-p", type=click.FloatRange(0, 1, min_open=True), default=None, help="Nucleus sampling mass.")
+@click.option("--top-k", type=click.IntRange(0), default=None, help="Top-k cut (0: none).")
+@click.option("--sampling-seed", type=click.IntRange(0), default=None, help="Seed of the sampler (temperature > 0).")
 @click.option("--workers", type=click.IntRange(1, 64), default=None,
               help="Processes for the oracle/random/perfect-text baselines (models always run in one).")
 @click.option("--transcripts/--no-transcripts", default=None, help="Save a JSON transcript per episode.")
 @click.option("--gifs/--no-gifs", default=None, help="Save a top-view GIF beside each transcript.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run folder (default runs/<sweep name>); rerunning with the same folder resumes.")
+@click.option("--rerun-changed", is_flag=True,
+              help="Run again the finished episodes whose settings (model file, backend, decoding, task version, "
+                   "prompt files) changed since their record; without it such a resume is refused.")
 @click.option("--report/--no-report", "make_report", default=True, show_default=True,
               help="Write report.md, results.csv, plots and report.html at the end.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
@@ -71,8 +80,9 @@ def _default_out(config: Any) -> Path:
 def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str, ...], levels: tuple[str, ...],
                  episodes: int | None, first_seed: int | None, models: tuple[str, ...],
                  conditions: tuple[str, ...], describers: tuple[str, ...], backend: str | None,
-                 max_tokens: int | None, workers: int | None, transcripts: bool | None, gifs: bool | None,
-                 out: Path | None, make_report: bool, quiet: bool, as_json: bool) -> None:
+                 max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
+                 sampling_seed: int | None, workers: int | None, transcripts: bool | None, gifs: bool | None,
+                 out: Path | None, rerun_changed: bool, make_report: bool, quiet: bool, as_json: bool) -> None:
     """Run a sweep: tasks x levels x episodes x models x conditions x describers, resumable.
 
     Every finished episode is appended to RUN/records.jsonl at once; Ctrl-C or a kill loses nothing, and
@@ -84,15 +94,18 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
 
     flags = {"tasks": _split(tasks), "levels": _split(levels), "episodes": episodes, "first_seed": first_seed,
              "models": _split(models), "conditions": _split(conditions), "describers": _split(describers),
-             "backend": backend, "max_tokens": max_tokens, "workers": workers, "transcripts": transcripts,
+             "backend": backend, "max_tokens": max_tokens, "temperature": temperature, "top_p": top_p,
+             "top_k": top_k, "sampling_seed": sampling_seed, "workers": workers, "transcripts": transcripts,
              "gifs": gifs}
     config, run_dir = _config(config_path, resume, flags)
     run_dir = run_dir or out or _default_out(config)
-    result = run_sweep(config, run_dir, progress=not quiet)
+    result = run_sweep(config, run_dir, progress=not quiet, rerun_changed=rerun_changed)
     summary: dict[str, Any] = {"run": str(run_dir), "episodes": result.total, "ran": result.ran,
-                               "skipped": result.skipped, "seconds": round(result.seconds, 1)}
-    click.echo(f"eval: {result.ran} episodes run, {result.skipped} already done, {result.total} in the sweep; "
-               f"{result.seconds / 60:.1f} min. Records: {run_dir / 'records.jsonl'}", err=True)
+                               "skipped": result.skipped, "rerun_changed": result.rerun_changed,
+                               "seconds": round(result.seconds, 1)}
+    again = f" ({result.rerun_changed} of them again, their settings had changed)" if result.rerun_changed else ""
+    click.echo(f"eval: {result.ran} episodes run{again}, {result.skipped} already done, {result.total} in the "
+               f"sweep; {result.seconds / 60:.1f} min. Records: {run_dir / 'records.jsonl'}", err=True)
     summary.update(_costs(run_dir))
     if summary["prompt_tokens"]:
         click.echo(f"eval: prompt tokens evaluated {summary['prompt_tokens_evaluated']:,} of "
@@ -162,11 +175,15 @@ def report(run_dir: Path, plots: bool, html: bool, as_json: bool) -> None:
 @json_option
 def compare(run_dirs: tuple[Path, ...], as_json: bool) -> None:
     """Leaderboard of the models in one or more runs: success per level, CoT gain, invalid outputs, speed."""
-    from nlap_local.eval.compare import leaderboard, merged_records
+    from nlap_local.eval.compare import leaderboard, merged_records, mixing
 
-    table = leaderboard(merged_records(list(run_dirs)))
+    records = merged_records(list(run_dirs))
+    table = leaderboard(records)
+    notes = mixing(records)
+    for line in notes:
+        click.echo(f"compare: mixed records: {line}", err=True)
     if as_json:
-        emit_json({"runs": [str(r) for r in run_dirs], **table.to_dict()})
+        emit_json({"runs": [str(r) for r in run_dirs], **table.to_dict(), "mixed": notes})
         return
     click.echo(table.markdown())
     sys.stdout.flush()

@@ -11,9 +11,12 @@ import tempfile
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from nlap_local.eval.sweep import Cell, SweepConfig, cells
+
+if TYPE_CHECKING:
+    from nlap_local.backends.protocol import Completion, GenerationRequest, LocalBackend
 
 
 @dataclass(frozen=True)
@@ -39,14 +42,15 @@ class EpisodeTiming:
 class _Recorder:
     """Passes requests to the real backend and keeps the last prompt's token ids (timed apart)."""
 
-    def __init__(self, inner: Any) -> None:
+    def __init__(self, inner: LocalBackend) -> None:
         self.inner = inner
         self.name, self.model_id, self.model_sha256 = inner.name, inner.model_id, inner.model_sha256
+        self.capabilities = inner.capabilities
         self.prompt: list[int] = []
         self.completion: Any = None
         self.untimed = 0.0
 
-    def generate(self, request: Any) -> Any:
+    def generate(self, request: GenerationRequest) -> Completion:
         self.completion = self.inner.generate(request)
         clock = time.perf_counter()
         self.prompt = self.inner.tokenize_prompt(request)
@@ -120,6 +124,7 @@ def measure(config: SweepConfig, model: str, episodes: int, repeats: int, *, fas
         raw.close()
     result = summarize(passes)
     result.update({"model": entry.id, "threads": backend.threads, "fast_forward": fast_forward,
+                   "capabilities": backend.capabilities.to_dict(),
                    "episodes": len(chosen), "repeats": repeats, "load_s": round(load_s, 2),
                    "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)})
     if profiler and profile:

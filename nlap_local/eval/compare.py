@@ -6,15 +6,18 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from nlap_local.core.errors import NlapError
 from nlap_local.eval.aggregate import Column, Results, aggregate
 from nlap_local.eval.report import percent
 from nlap_local.eval.stats import newcombe_difference
-from nlap_local.eval.store import cell_key
+from nlap_local.eval.store import cell_key, record_schema
+from nlap_local.eval.sweep import BASELINES
 from nlap_local.eval.table import Table
 
 
 def merged_records(run_dirs: Sequence[Path]) -> list[dict[str, Any]]:
-    """The records of every run, the first one of each cell kept (runs sharing cells are not double counted)."""
+    """The records of every run, the first one of each cell kept (runs sharing cells are not double counted).
+    Records of different schemas are refused: their fields do not mean the same (see `mixing`)."""
     from nlap_local.eval.report import load_results
 
     seen: set[tuple[str, ...]] = set()
@@ -25,7 +28,38 @@ def merged_records(run_dirs: Sequence[Path]) -> list[dict[str, Any]]:
             if key not in seen:
                 seen.add(key)
                 out.append({**record, "_run": run_dir.name})
+    schemas = sorted({record_schema(r) for r in out})
+    if len(schemas) > 1:
+        runs = {s: sorted({r["_run"] for r in out if record_schema(r) == s}) for s in schemas}
+        raise NlapError("These runs hold records of different schemas ("
+                        + "; ".join(f"schema {s}: {', '.join(names)}" for s, names in runs.items())
+                        + "), which do not record the same things.",
+                        hint="Compare runs of one schema, or re-run the older ones with this version of the kit.")
     return out
+
+
+def mixing(records: Sequence[dict[str, Any]]) -> list[str]:
+    """What differs between the records beside the cells' own settings: a task's version or code, or the
+    versions of the inference, grammar and simulation libraries. Each line names the runs."""
+    notes = []
+    by_task: dict[str, dict[str, set[str]]] = {}
+    for r in records:
+        version = f"v{r.get('task_version')} code {r.get('task_code', '?')}"
+        by_task.setdefault(r["task"], {}).setdefault(version, set()).add(str(r.get("_run", "?")))
+    for task, versions in sorted(by_task.items()):
+        if len(versions) > 1:
+            notes.append(f"{task}: records of " + " and ".join(
+                f"{v} ({', '.join(sorted(runs))})" for v, runs in sorted(versions.items())))
+    by_packages: dict[str, set[str]] = {}
+    for r in records:
+        if r.get("model") in BASELINES:
+            continue
+        text = ", ".join(f"{k} {v}" for k, v in sorted((r.get("packages") or {}).items())) or "(not recorded)"
+        by_packages.setdefault(text, set()).add(str(r.get("_run", "?")))
+    if len(by_packages) > 1:
+        notes.append("model records ran with different packages: " + "; ".join(
+            f"{text} ({', '.join(sorted(runs))})" for text, runs in sorted(by_packages.items())))
+    return notes
 
 
 def level_means(results: Results, column: Column, levels: Sequence[str]) -> list[float | None]:
@@ -65,6 +99,9 @@ def leaderboard(records: Sequence[dict[str, Any]]) -> Table:
     rows.sort(key=lambda r: -r[0])
     header = ("model / condition", *(f"{lv} %" for lv in levels), "mean %", "CoT gain (pts, 95 %)", "episodes",
               "invalid output", "tokens/s", "s/episode")
-    return Table("Leaderboard", header, tuple(r[1] for r in rows),
-                 "Per level: the unweighted mean of per-task success rates (the paper's average). CoT gain: cot "
-                 "minus no_cot over all episodes of the model, with Newcombe's hybrid score interval.")
+    note = ("Per level: the unweighted mean of per-task success rates (the paper's average). CoT gain: cot "
+            "minus no_cot over all episodes of the model, with Newcombe's hybrid score interval.")
+    flags = mixing(records)
+    if flags:
+        note += " Mixed records, compare with care: " + " | ".join(flags)
+    return Table("Leaderboard", header, tuple(r[1] for r in rows), note)

@@ -6,6 +6,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
+from nlap_local.backends.capabilities import Capabilities
 from nlap_local.backends.protocol import common_prefix_length
 from nlap_local.eval.sweep import Cell, SweepConfig, cells
 
@@ -45,7 +46,8 @@ def sweep_prompts(config: SweepConfig, model: str, tokenize: Callable[[Any], lis
                   order: Callable[[SweepConfig], list[Cell]] = cells,
                   progress: Callable[[str], None] | None = None) -> list[list[int]]:
     """The prompt tokens of every model episode of `config`, in `order` (default: the run order)."""
-    from nlap_local.backends.protocol import GenerationRequest, Sampling
+    from nlap_local.backends.protocol import GenerationRequest
+    from nlap_local.eval.decoding import merge
     from nlap_local.perception import describe
     from nlap_local.policy.planner import Planner, PlannerConfig
     from nlap_local.tasks import get_task
@@ -59,7 +61,7 @@ def sweep_prompts(config: SweepConfig, model: str, tokenize: Callable[[Any], lis
         spec = task.sample(cell.seed, cell.level)
         with task.build(spec) as episode:
             description = describe(episode, cell.describer)
-        planner = Planner(_NoBackend(), PlannerConfig(cell.condition, sampling=Sampling(max_tokens=config.max_tokens)))
+        planner = Planner(_NoBackend(), PlannerConfig(cell.condition, sampling=merge(model, config.decoding)))
         prompt = planner.render(description, task.id, spec.step_budget)
         out.append(tokenize(GenerationRequest(prompt.messages(), prompt.constraint, planner.config.sampling)))
     return out
@@ -78,6 +80,7 @@ class _NoBackend:
     """Rendering needs no model; a planner must still be given a backend."""
 
     name = model_id = model_sha256 = ""
+    capabilities = Capabilities()
 
     def generate(self, request: Any) -> Any:
         raise RuntimeError("prompts are only rendered here, never generated")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -28,6 +28,12 @@ class SweepInterrupted(NlapError):
     exit_code = 130
 
 
+class SettingsChanged(NlapError):
+    """A resume whose settings would give some finished cells a different result than their records."""
+
+    exit_code = 2
+
+
 @dataclass(frozen=True)
 class SweepResult:
     """What one invocation did."""
@@ -39,6 +45,7 @@ class SweepResult:
     torn_tail_bytes: int
     seconds: float
     backend_failures: int = 0  # episodes of this invocation whose model server failed (reason backend_error)
+    rerun_changed: int = 0  # finished cells run again because their settings had changed (--rerun-changed)
 
 
 def store_for(run_dir: Path) -> RecordStore:
@@ -53,13 +60,19 @@ def load_run_config(run_dir: Path) -> SweepConfig:
     if not path.is_file():
         raise NlapError(f"{run_dir} is not a sweep run folder (it has no {SWEEP_FILE}).")
     data = json.loads(path.read_text(encoding="utf-8"))
+    for kept in ("schema", "packages"):  # what the sweep ran with, not settings
+        data.pop(kept, None)
     fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
     return validate(SweepConfig(**fields, source=str(path)))
 
 
 def _write_config(run_dir: Path, config: SweepConfig) -> None:
+    from nlap_local.core.packages import package_versions
+    from nlap_local.eval.store import RECORD_SCHEMA
+
     path = run_dir / SWEEP_FILE
-    text = json.dumps(config.to_dict(), indent=2) + "\n"
+    document = {"schema": RECORD_SCHEMA, **config.to_dict(), "packages": package_versions()}
+    text = json.dumps(document, indent=2) + "\n"
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
         if path.is_file() and path.read_text(encoding="utf-8") != text:
@@ -81,16 +94,51 @@ def _check_models(config: SweepConfig, todo: list[Cell]) -> None:
         check_model(model, config.backend)
 
 
+def changed_cells(config: SweepConfig, records: Sequence[Mapping[str, Any]]) -> list[tuple[Cell, list[str]]]:
+    """The sweep's cells whose record was produced with other settings than `config` now gives them,
+    each with the settings that differ ("decoding.max_tokens: 1024 -> 512")."""
+    from nlap_local.eval.fingerprint import Fingerprints, changes
+
+    by_key = {cell_key(r): r for r in records}
+    prints = Fingerprints(config)
+    out = []
+    for cell in cells(config):
+        record = by_key.get(cell.key)
+        if record is not None and record.get("fingerprint") != prints.of(cell):
+            out.append((cell, changes(record.get("settings"), prints.settings(cell))))
+    return out
+
+
+def _refuse_changed(run_dir: Path, changed: list[tuple[Cell, list[str]]]) -> SettingsChanged:
+    from nlap_local.eval.fingerprint import summarize
+
+    lines = "\n".join(f"  {line}" for line in summarize([c[1] for c in changed]))
+    return SettingsChanged(
+        f"{len(changed)} finished episode(s) in {run_dir} were produced with other settings than this sweep "
+        f"gives them now:\n{lines}\nResuming would mix results of different settings in one run.",
+        hint=f"Write the new settings to a new run folder with --out, or add --rerun-changed to run exactly "
+             f"those {len(changed)} episode(s) again here (their new records replace the old ones).")
+
+
 def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
               on_record: Callable[[Mapping[str, Any]], None] | None = None,
-              factory: Callable[[str], Backend] | None = None) -> SweepResult:
-    """Run every cell of `config` that `run_dir` has no record of; records are appended as each finishes."""
+              factory: Callable[[str], Backend] | None = None, rerun_changed: bool = False) -> SweepResult:
+    """Run every cell of `config` that `run_dir` has no record of; records are appended as each finishes.
+
+    A cell whose record was made with other settings (its fingerprint differs) stops the sweep before
+    anything runs, naming the changed settings; with `rerun_changed` those cells run again instead.
+    """
     import time
 
-    _write_config(run_dir, config)
     store = store_for(run_dir)
+    loaded = store.load(repair=False) if store.path.is_file() else None
+    changed = changed_cells(config, loaded.records) if loaded else []
+    if changed and not rerun_changed:
+        raise _refuse_changed(run_dir, changed)
+    _write_config(run_dir, config)
     loaded = store.load()
-    done = {cell_key(r) for r in loaded.records}
+    redo = {cell.key for cell, _ in changed}
+    done = {cell_key(r) for r in loaded.records} - redo
     todo = [c for c in cells(config) if c.key not in done]
     if factory is None:  # a factory (tests) supplies its own backends, with no files to check
         _check_models(config, todo)
@@ -117,7 +165,7 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
                 f"{store.path}.", hint="Run the same command again (or `nlap eval --resume "
                 f"{run_dir}`) to resume where it stopped.") from None
     return SweepResult(run_dir, total, total - len(todo), tally.finished, loaded.torn_tail_bytes,
-                       time.perf_counter() - clock, failures)
+                       time.perf_counter() - clock, failures, len(redo))
 
 
 def _records(config: SweepConfig, run_dir: Path, todo: list[Cell],

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import importlib.util
 import subprocess
 import time
 from collections.abc import Callable
@@ -12,11 +11,11 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from nlap_local.core.hashing import sha256_file
+from nlap_local.eval.fingerprint import Fingerprints
 from nlap_local.eval.sweep import NO_CONDITION, ORACLE, PERFECT, RANDOM, Cell, SweepConfig
 
 if TYPE_CHECKING:
-    from nlap_local.backends.protocol import Backend, GenerationRequest
+    from nlap_local.backends.protocol import Backend, GenerationRequest, Sampling
     from nlap_local.policy.rollout import EpisodeRun
 
 BASELINE_CONDITION = "zero_shot"  # the prompt the planner-path baselines render (its text is never read)
@@ -42,30 +41,26 @@ def provenance() -> dict[str, str]:
     return {"package_version": __version__, "git_revision": revision or "unknown"}
 
 
-@functools.lru_cache(maxsize=64)
-def task_version(task: str) -> str:
-    """The first 12 hex digits of the sha256 of the task's module: it changes whenever the task's code does."""
-    from nlap_local.tasks import TASKS
+def base_record(cell: Cell, settings: dict[str, Any]) -> dict[str, Any]:
+    """The cell's identity, what produced it (fingerprint and settings, task version, packages) and provenance."""
+    from nlap_local.core.packages import package_versions
+    from nlap_local.eval.fingerprint import fingerprint
+    from nlap_local.eval.store import RECORD_SCHEMA
 
-    module = TASKS[task].partition(":")[0]
-    spec = importlib.util.find_spec(module)
-    return sha256_file(Path(spec.origin))[:12] if spec and spec.origin else "unknown"
-
-
-def base_record(cell: Cell) -> dict[str, Any]:
-    """The cell's identity and provenance."""
-    return {"task": cell.task, "task_version": task_version(cell.task), "level": cell.level, "seed": cell.seed,
-            "model": cell.model, "condition": cell.condition, "describer": cell.describer, **provenance()}
+    return {"schema": RECORD_SCHEMA, "task": cell.task, "task_version": settings["task_version"],
+            "task_code": settings["task_code"], "level": cell.level, "seed": cell.seed, "model": cell.model,
+            "condition": cell.condition, "describer": cell.describer, "fingerprint": fingerprint(settings),
+            "settings": settings, "packages": package_versions(), **provenance()}
 
 
-def run_oracle(cell: Cell) -> dict[str, Any]:
+def run_oracle(cell: Cell, settings: dict[str, Any]) -> dict[str, Any]:
     """The task's privileged oracle on the simulator (no text involved): the upper bound of the simulator."""
     from nlap_local.tasks.oracle_run import run_episode
 
     clock = time.perf_counter()
     episode = run_episode(cell.task, cell.level, cell.seed)
     total = time.perf_counter() - clock
-    return {**base_record(cell), "backend": "oracle", "model_sha256": "", "example_task": None,
+    return {**base_record(cell, settings), "backend": "oracle", "model_sha256": "", "example_task": None,
             "prompt_hash": "", "raw_output": "", "plan": None, "plan_error": None, "valid_plan": True,
             "success": episode.success, "reason": None if episode.success else "oracle_failed",
             "detail": episode.reason, "steps": episode.steps, "prompt_tokens": 0, "completion_tokens": 0,
@@ -112,23 +107,28 @@ class PlannerCells:
     _model: str | None = None
     _backend: Backend | None = None
     _sha: dict[str, str] = field(default_factory=dict)
+    _fingerprints: Fingerprints | None = None
 
     def run(self, cell: Cell) -> dict[str, Any]:
         """Run one cell (a model or a planner-path baseline) and return its record."""
-        from nlap_local.backends.protocol import Sampling
+        from nlap_local.eval.decoding import merge
         from nlap_local.policy.planner import PlannerConfig
         from nlap_local.policy.rollout import run_episode
 
+        if self._fingerprints is None:
+            self._fingerprints = Fingerprints(self.config)
+        settings = self._fingerprints.settings(cell)
         if cell.model == ORACLE:
-            return run_oracle(cell)
+            return run_oracle(cell, settings)
         condition = BASELINE_CONDITION if cell.condition == NO_CONDITION else cell.condition
-        planner = PlannerConfig(condition, sampling=Sampling(max_tokens=self.config.max_tokens))
+        sampling = merge(None if cell.is_baseline else cell.model, self.config.decoding)
+        planner = PlannerConfig(condition, sampling=sampling)
         backend = self._backend_for(cell)
         clock = time.perf_counter()
         run = run_episode(cell.task, cell.level, cell.seed, backend, planner, describer=cell.describer,
                           frames=self.config.gifs and self.config.transcripts)
         total = time.perf_counter() - clock
-        record = record_from_run(cell, run, total, self._sha.get(cell.model, ""))
+        record = record_from_run(cell, run, total, self._sha.get(cell.model, ""), settings, sampling)
         if self.config.transcripts:
             record["transcript"] = self._save(cell, run, record)
         return record
@@ -165,13 +165,17 @@ class PlannerCells:
         self._backend, self._model = None, None
 
 
-def record_from_run(cell: Cell, run: EpisodeRun, total: float, sha256: str) -> dict[str, Any]:
-    """The store record of one planner episode."""
+def record_from_run(cell: Cell, run: EpisodeRun, total: float, sha256: str, settings: dict[str, Any],
+                    sampling: Sampling) -> dict[str, Any]:
+    """The store record of one planner episode (`sampling`: the decoding settings it ran with)."""
+    from nlap_local.eval.decoding import as_record
+
     result, outcome = run.result, run.outcome
     completion, plan = result.completion, result.plan
     seconds = {**{k: round(v, 4) for k, v in run.seconds.items()}, "total": round(total, 4),
                "prefill": round(completion.prefill_seconds, 4), "decode": round(completion.decode_seconds, 4)}
-    return {**base_record(cell), "backend": completion.backend, "model_sha256": sha256,
+    return {**base_record(cell, settings), "backend": completion.backend, "model_sha256": sha256,
+            "decoding": as_record(sampling),
             "example_task": result.prompt.example_task, "prompt_hash": result.prompt.template_hash,
             "raw_output": completion.text,
             "plan": {"reasoning": list(plan.reasoning), "actions": [a.to_dict() for a in plan.actions]},

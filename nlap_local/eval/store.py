@@ -15,6 +15,14 @@ from typing import Any
 from nlap_local.core.errors import NlapError
 
 CELL_FIELDS = ("task", "level", "seed", "model", "condition", "describer")
+# 2: records carry schema, fingerprint, settings, decoding, packages, an integer task_version and task_code.
+# Records without a schema field are schema 1 (task_version was a hash of the task's module).
+RECORD_SCHEMA = 2
+
+
+def record_schema(record: Mapping[str, Any]) -> int:
+    """The schema a record was written with."""
+    return int(record.get("schema", 1))
 
 
 class StoreError(NlapError):
@@ -31,7 +39,9 @@ def cell_key(record: Mapping[str, Any]) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class LoadReport:
-    """What loading found: complete records, and how many torn or duplicate lines were set aside."""
+    """What loading found: the last complete record of each cell (in the order cells first appeared), and
+    how many torn bytes or superseded lines were set aside. A cell gets a second record only when it was
+    run again on purpose (`nlap eval --rerun-changed`); the newer one counts."""
 
     records: tuple[dict[str, Any], ...]
     torn_tail_bytes: int
@@ -58,15 +68,14 @@ class RecordStore:
             raise StoreError(f"Cannot read the record file {self.path}: {exc.strerror or exc}.") from exc
         end = data.rfind(b"\n") + 1  # everything after the last newline is a torn write
         torn = len(data) - end
-        records, seen, duplicates = [], set(), 0
+        latest: dict[tuple[str, ...], dict[str, Any]] = {}
+        duplicates = 0
         for number, line in enumerate(data[:end].splitlines(), start=1):
             record = self._parse(line, number)
             key = cell_key(record)
-            if key in seen:
-                duplicates += 1
-                continue
-            seen.add(key)
-            records.append(record)
+            duplicates += key in latest
+            latest[key] = record  # dicts keep the first insertion's place: cells stay in run order
+        records = list(latest.values())
         if torn and repair:
             with self.path.open("r+b") as handle:
                 handle.truncate(end)

@@ -22,7 +22,7 @@ NO_CONDITION = "-"  # baselines ignore the prompt condition; one cell per episod
 TASK_SETS = ("paper", "all")
 LEVEL_CHOICES = ("paper", "all", "L1", "L2", "L3", "L4")
 SWEEP_KEYS = ("name", "tasks", "levels", "episodes", "first_seed", "models", "conditions", "describers",
-              "backend", "max_tokens", "workers", "transcripts", "gifs")
+              "backend", "decoding", "max_tokens", "workers", "transcripts", "gifs")
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,12 @@ class SweepConfig:
     conditions: tuple[str, ...] = ("cot", "no_cot")
     describers: tuple[str, ...] = ("ground_truth",)
     backend: str | None = None
-    max_tokens: int = 1024
+    # decoding overrides; None keeps each model's catalog [decoding] (eval.decoding.merge)
+    max_tokens: int | None = None
+    temperature: float | None = None
+    top_p: float | None = None
+    top_k: int | None = None
+    sampling_seed: int | None = None
     workers: int = 2  # processes for the baselines (measured: 2 halve their time on 2 cores); models use one
     transcripts: bool = True  # one JSON transcript per model episode (prompt, output, steps)
     gifs: bool = False  # top-view GIFs for the transcripts (costs a render per action)
@@ -50,11 +55,19 @@ class SweepConfig:
     def seeds(self) -> range:
         return range(self.first_seed, self.first_seed + self.episodes)
 
+    @property
+    def decoding(self) -> dict[str, Any]:
+        """The sweep's decoding overrides, by their names in a [decoding] table (None: not set)."""
+        return {"temperature": self.temperature, "top_p": self.top_p, "top_k": self.top_k,
+                "max_tokens": self.max_tokens, "seed": self.sampling_seed}
+
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "tasks": list(self.tasks), "levels": list(self.levels), "episodes": self.episodes,
                 "first_seed": self.first_seed, "models": list(self.models), "conditions": list(self.conditions),
                 "describers": list(self.describers), "backend": self.backend, "max_tokens": self.max_tokens,
-                "workers": self.workers, "transcripts": self.transcripts, "gifs": self.gifs}
+                "temperature": self.temperature, "top_p": self.top_p, "top_k": self.top_k,
+                "sampling_seed": self.sampling_seed, "workers": self.workers, "transcripts": self.transcripts,
+                "gifs": self.gifs}
 
 
 @dataclass(frozen=True)
@@ -124,6 +137,11 @@ def validate(config: SweepConfig) -> SweepConfig:
         raise ConfigError(f"episodes must be at least 1, not {config.episodes}.")
     if config.workers < 1:
         raise ConfigError(f"workers must be at least 1, not {config.workers}.")
+    from nlap_local.eval.decoding import check_override
+
+    for name, value in config.decoding.items():
+        if value is not None:
+            check_override(name, value)
     for level in config.levels:
         if level not in LEVEL_CHOICES:
             raise unknown_name("level", level, LEVEL_CHOICES)
@@ -194,9 +212,9 @@ def load_sweep(path: Path) -> SweepConfig:
             episodes=count("episodes", base.episodes, 1), first_seed=count("first_seed", 0, 0),
             models=names("models", base.models), conditions=names("conditions", base.conditions),
             describers=names("describers", base.describers), backend=reader.get("backend", str, None),
-            max_tokens=count("max_tokens", base.max_tokens, 16), workers=count("workers", base.workers, 1),
-            transcripts=reader.get("transcripts", bool, True), gifs=reader.get("gifs", bool, False),
-            name=reader.get("name", str, path.stem), source=str(path))
+            workers=count("workers", base.workers, 1), transcripts=reader.get("transcripts", bool, True),
+            gifs=reader.get("gifs", bool, False), name=reader.get("name", str, path.stem), source=str(path),
+            **_decoding_table(reader))
         return validate(config)
     except NlapError as exc:  # unknown names, bad counts: say which file (and line) they came from
         if str(path) in exc.message:
@@ -204,3 +222,23 @@ def load_sweep(path: Path) -> SweepConfig:
         line = line_of_value(text, exc.name) if isinstance(exc, UnknownNameError) and exc.name else None
         exc.message = f"{path}:{line}: {exc.message}" if line else f"{path}: {exc.message}"
         raise
+
+
+def _decoding_table(reader: TableReader) -> dict[str, Any]:
+    """A sweep's [decoding] table (temperature, top_p, top_k, max_tokens, seed) as SweepConfig fields; a
+    top-level `max_tokens` is the same as [decoding] max_tokens."""
+    from nlap_local.eval.decoding import FIELDS, override_problem
+
+    table = reader.sub("decoding", reader.get("decoding", dict, {}))
+    table.check_keys(FIELDS)
+    values = {name: table.data[name] for name in FIELDS if name in table.data}
+    if "max_tokens" in reader.data:
+        if "max_tokens" in values:
+            raise reader.fail("max_tokens", "is given twice: at the top and in [decoding]; keep one")
+        values["max_tokens"] = reader.data["max_tokens"]
+    for name, value in values.items():
+        problem = override_problem(name, value)
+        if problem:
+            raise (table if name in table.data else reader).fail(name, problem)
+    return {"temperature": values.get("temperature"), "top_p": values.get("top_p"), "top_k": values.get("top_k"),
+            "max_tokens": values.get("max_tokens"), "sampling_seed": values.get("seed")}

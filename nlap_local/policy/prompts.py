@@ -159,3 +159,22 @@ def load_example(task: str, root: Path | None = None) -> Example:
         raise ConfigError(f"{reasoning_path}: the example of '{task}' has no reasoning steps ('- ' lines).")
     return Example(data["task"], data["level"], int(data["seed"]), data["description"],
                    tuple(data["actions"]), steps)
+
+
+def prompt_hash(condition: str, task: str, example: str | None = None, reasoning_mode: str | None = None,
+                root: Path | None = None) -> str:
+    """16 hex digits over everything of `prompts/` that shapes an episode's prompt before its description:
+    the condition file, its two templates, the reasoning mode, and the in-context example's files (when the
+    condition shows one). Known before anything runs, so a resume can tell whether a prompt changed."""
+    from nlap_local.core.hashing import sha256_text
+
+    root = root or prompts_dir()
+    chosen = load_condition(condition, root)
+    parts = [(root / "conditions" / f"{condition}.toml").read_text(encoding="utf-8"),
+             load_template(chosen.system_template, root).source, load_template(chosen.user_template, root).source,
+             reasoning_mode or chosen.reasoning_mode]
+    if chosen.example != "none":
+        folder = root / "examples" / example_for(task, example)
+        parts += [(folder / name).read_text(encoding="utf-8") if (folder / name).is_file() else ""
+                  for name in ("episode.json", "reasoning.txt")]
+    return sha256_text("\x00".join(parts))[:16]

@@ -24,7 +24,8 @@ HEAVY = ("torch", "transformers", "llama_cpp", "llguidance", "numpy", "jsonschem
 
 def test_importing_the_package_and_protocol_loads_no_heavy_library() -> None:
     code = ("import sys, nlap_local.backends, nlap_local.backends.protocol, nlap_local.backends.constraint, "
-            "nlap_local.backends.openai_http, nlap_local.backends.factory; "
+            "nlap_local.backends.openai_http, nlap_local.backends.factory, nlap_local.backends.ids, "
+            "nlap_local.backends.capabilities, nlap_local.backends.check, nlap_local.backends.check_report; "
             f"print([m for m in {HEAVY!r} if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

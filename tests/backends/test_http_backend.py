@@ -17,6 +17,7 @@ from typing import Any, ClassVar
 import pytest
 
 from nlap_local.backends.bench import plan_schema
+from nlap_local.backends.check import check_backend
 from nlap_local.backends.constraint import OutputConstraint, ReasoningPrefix
 from nlap_local.backends.errors import ConstraintError, HttpBackendError
 from nlap_local.backends.fetch import require_cached
@@ -68,6 +69,13 @@ def test_gbnf_dialect_gives_valid_deterministic_plans(llama_server: str, plan_co
     assert first.parsed is not None and first.parsed.value["actions"][0]["target_object_id"] in IDS
     assert first.prompt_tokens > 0 and first.completion_tokens > 0
     assert second.text == first.text
+
+
+def test_gbnf_backend_passes_check_backend(llama_server: str) -> None:
+    report = check_backend(OpenAIHttpBackend(HttpConfig(llama_server, "smollm2", dialect="gbnf")))
+    assert report.ok, str(report)
+    assert report.capabilities is not None and report.capabilities.constraint == "gbnf"
+    assert report.result("free_reasoning").status == "pass"
 
 
 def test_gbnf_dialect_with_free_reasoning(llama_server: str) -> None:

@@ -42,12 +42,12 @@ def test_torn_last_line_is_cut_and_redone(tmp_path: Path) -> None:
     assert [r["seed"] for r in store.load().records] == [0, 1, 2]
 
 
-def test_duplicates_are_counted_and_dropped(tmp_path: Path) -> None:
+def test_a_later_record_of_a_cell_supersedes_the_earlier_one(tmp_path: Path) -> None:
     store = RecordStore(tmp_path / "records.jsonl")
     store.append(record(0, success=True))
-    store.append(record(0, success=False))
+    store.append(record(0, success=False))  # what `nlap eval --rerun-changed` appends
     report = store.load()
-    assert report.duplicates == 1 and report.records[0]["success"] is True
+    assert report.duplicates == 1 and len(report.records) == 1 and report.records[0]["success"] is False
 
 
 def test_damaged_middle_line_names_file_and_line(tmp_path: Path) -> None:
