@@ -42,6 +42,8 @@ def test_pull_verify_and_generate(tmp_path: Path) -> None:
     model = llama_cpp.Llama(model_path=str(path), n_ctx=256, n_threads=2, seed=0, verbose=False)
     first = model.create_completion("The capital of France is", max_tokens=5, temperature=0.0, repeat_penalty=1.0)
     again = model.create_completion("The capital of France is", max_tokens=5, temperature=0.0, repeat_penalty=1.0)
-    assert first["usage"]["completion_tokens"] == 5
-    assert first["choices"][0]["text"].strip()
-    assert first["choices"][0]["text"] == again["choices"][0]["text"]  # greedy is deterministic
+    assert first["usage"]["completion_tokens"] == 5 and first["choices"][0]["finish_reason"] == "length"
+    # the greedy continuation, recorded once with this file (2026-12-16, llama-cpp-python's default sampler);
+    # any non-empty text used to pass here, so a model or tokenizer that produced nonsense went unnoticed
+    assert first["choices"][0]["text"] == " Paris.\n\nThe"
+    assert again["choices"][0]["text"] == first["choices"][0]["text"]  # greedy is deterministic

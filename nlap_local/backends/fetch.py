@@ -277,9 +277,11 @@ def _pid_alive(pid: int) -> bool:
 
 
 def remove(entry: ModelEntry) -> bool:
-    """Delete the cached file of `entry` (and its marker); True if something was removed."""
+    """Delete the cached file of `entry` (and its marker); True if something was removed. A cache that
+    cannot be written is the one-paragraph error naming NLAP_HOME, as for a pull."""
     folder = entry.cache_path.parent
     existed = entry.cache_path.exists()
     if folder.is_dir():
-        shutil.rmtree(folder)
+        with cache_writes("the model cache"):
+            shutil.rmtree(folder)
     return existed

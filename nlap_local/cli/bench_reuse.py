@@ -28,12 +28,12 @@ def bench_reuse(model: str | None, config_paths: tuple[Path, ...], as_json: bool
     from nlap_local.eval.sweep import load_sweep
 
     entry = get_entry(model or DEFAULT_MODEL)
-    tokenizer = LlamaTokenizer.from_entry(entry)
     paths = config_paths or (REPO_DIR / "configs" / "reproduce-small.toml", REPO_DIR / "configs" / "reproduce.toml")
+    configs = [(path, load_sweep(path)) for path in paths]  # a bad sweep file fails before any model file opens
+    tokenizer = LlamaTokenizer.from_entry(entry)
     rows = []
     try:
-        for path in paths:
-            config = load_sweep(path)
+        for path, config in configs:
             note(f"bench reuse: {path.name}")
             prompts = sweep_prompts(config, entry.id, tokenizer.tokenize_prompt, progress=note)
             earlier = sweep_prompts(config, entry.id, tokenizer.tokenize_prompt, order=condition_major)

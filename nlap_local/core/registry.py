@@ -69,6 +69,13 @@ class LazyRegistry(Mapping[str, str]):
     def __len__(self) -> int:
         return len(self._table)
 
+    # Mapping's `in` and `get` go through __getitem__, whose unknown-name error is not a KeyError
+    def __contains__(self, name: object) -> bool:
+        return name in self._table or name in self._aliases
+
+    def get(self, name: str, default: Any = None) -> Any:
+        return self._table[self.canonical(name)] if name in self else default
+
     def canonical(self, name: str) -> str:
         """The id for `name` (an id or an alias); raises UnknownNameError with suggestions."""
         if name in self._table:

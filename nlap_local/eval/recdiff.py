@@ -41,16 +41,30 @@ def value_differences(a: Any, b: Any, ignore: set[str], path: str = "") -> list[
 
 
 def run_differences(run_a: Path, run_b: Path, ignore: Iterable[str] = TIMING_FIELDS) -> list[str]:
-    """Differences between two run folders: their records, and the transcripts the records point to."""
+    """Differences between two run folders: their records, and their transcripts (every one a record names or
+    that lies on disk), a transcript that only one run has or that neither has but a record names included."""
     skip = set(ignore)
     a, b = (RecordStore(run / "records.jsonl").load(repair=False).records for run in (run_a, run_b))
     out = record_differences(a, b, skip)
-    for record in a:
-        name = record.get("transcript")
-        if name and (run_b / name).is_file():
+    names = transcript_names(run_a, a) | transcript_names(run_b, b)
+    for name in sorted(names):
+        present = [(run / name).is_file() for run in (run_a, run_b)]
+        if all(present):
             docs = [json.loads((run / name).read_text(encoding="utf-8")) for run in (run_a, run_b)]
             out.extend(f"{name}: {d}" for d in value_differences(docs[0], docs[1], skip))
+        elif any(present):
+            out.append(f"{name}: transcript only in the {'first' if present[0] else 'second'} run")
+        else:
+            out.append(f"{name}: transcript named by a record but missing from both runs")
     return out
+
+
+def transcript_names(run: Path, records: Iterable[Mapping[str, Any]]) -> set[str]:
+    """The transcripts of a run folder, relative to it: those its records name and the JSON files on disk."""
+    named = {str(r["transcript"]) for r in records if r.get("transcript")}
+    folder = run / "transcripts"
+    on_disk = {str(path.relative_to(run)) for path in folder.rglob("*.json")} if folder.is_dir() else set()
+    return named | on_disk
 
 
 def _short(value: Any) -> str:

@@ -8,9 +8,10 @@ from typing import Any
 import pytest
 
 from nlap_local.backends.bench import plan_schema
+from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.constraint import OutputConstraint
 
-from .backend_helpers import IDS, planning_request, require_default_model, require_module
+from .backend_helpers import IDS, planning_request, require_module
 
 
 def warm_up(backend: Any) -> None:
@@ -27,27 +28,27 @@ def plan_constraint() -> OutputConstraint:
 
 
 @pytest.fixture(scope="session")
-def llama_backend() -> Iterator[Any]:
+def llama_backend(default_model: ModelEntry) -> Iterator[Any]:
     """SmolLM2 in llama.cpp, loaded once."""
     require_module("llama_cpp")
     require_module("llguidance")
     from nlap_local.backends.llamacpp import LlamaCppBackend
 
-    backend = LlamaCppBackend.from_entry(require_default_model())
+    backend = LlamaCppBackend.from_entry(default_model)
     warm_up(backend)
     yield backend
     backend.close()
 
 
 @pytest.fixture(scope="session")
-def hf_backend() -> Iterator[Any]:
+def hf_backend(default_model: ModelEntry) -> Iterator[Any]:
     """SmolLM2 in transformers from the same GGUF (converted once into $NLAP_HOME/hf, reused by reruns)."""
     require_module("torch")
     require_module("transformers")
     require_module("llguidance")
     from nlap_local.backends.hf import TransformersBackend
 
-    backend = TransformersBackend.from_entry(require_default_model())
+    backend = TransformersBackend.from_entry(default_model)
     warm_up(backend)
     yield backend
     backend.close()

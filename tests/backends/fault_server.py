@@ -1,16 +1,13 @@
-"""A local HTTP server that misbehaves on cue: each request takes the next step of a script."""
+"""A stub chat-completions server (stdlib http.server, no model) that misbehaves on cue, one script step a request."""
 
 from __future__ import annotations
 
 import contextlib
 import json
 import threading
-import time
 from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
-
-FOREVER = 30.0  # "forever" for a handler thread: far past any client deadline the tests use
 
 
 def chat_reply(content: Any) -> bytes:
@@ -18,19 +15,21 @@ def chat_reply(content: Any) -> bytes:
                        "usage": {"prompt_tokens": 7, "completion_tokens": 5}}).encode()
 
 
-class FaultServer(ThreadingHTTPServer):
-    """Steps: "ok", "ok:<content>", "raw:<body>", "garbage", "status:<code>[:<retry-after>]" (its body echoes the request's
-    Authorization header, as careless servers do), "drop" (close without answering), "trickle_headers",
-    "endless_body" (a chunked body that never ends), "huge" (a 20 MiB body). After the script: "ok"."""
+class FaultStub(ThreadingHTTPServer):
+    """The stub; each request takes the next step of its script. Steps: "ok", "ok:<content>", "raw:<body>",
+    "garbage", "status:<code>[:<retry-after>]" (its body echoes the request's Authorization header, as careless
+    servers do), "drop" (close without answering), "trickle_headers", "endless_body" (a chunked body that never
+    ends), "huge" (a 20 MiB body). After the script: "ok"."""
 
     daemon_threads = True
 
     def __init__(self, script: list[str]) -> None:
-        super().__init__(("127.0.0.1", 0), _Handler)
+        super().__init__(("127.0.0.1", 0), _StubHandler)
         self.script = list(script)
         self.seen: list[str] = []  # the step each request got
         self.authorizations: list[str] = []
         self.stopping = threading.Event()
+        self.hung_up = threading.Event()  # a client closed the connection while a step was still sending
         self._lock = threading.Lock()
 
     @property
@@ -45,20 +44,22 @@ class FaultServer(ThreadingHTTPServer):
 
 
 @contextlib.contextmanager
-def fault_server(script: list[str]) -> Iterator[FaultServer]:
-    server = FaultServer(script)
-    thread = threading.Thread(target=server.serve_forever, daemon=True)
+def fault_stub(script: list[str]) -> Iterator[FaultStub]:
+    """A FaultStub on 127.0.0.1 running `script`, serving from a thread until the block ends."""
+    stub = FaultStub(script)
+    thread = threading.Thread(target=stub.serve_forever, daemon=True)
     thread.start()
     try:
-        yield server
+        yield stub
     finally:
-        server.stopping.set()
-        server.shutdown()
-        server.server_close()
+        stub.stopping.set()
+        stub.shutdown()
+        stub.server_close()
 
 
-class _Handler(BaseHTTPRequestHandler):
-    server: FaultServer
+
+class _StubHandler(BaseHTTPRequestHandler):
+    server: FaultStub
     protocol_version = "HTTP/1.1"
 
     def do_POST(self) -> None:
@@ -102,11 +103,16 @@ class _Handler(BaseHTTPRequestHandler):
             self.wfile.write(block)
 
     def _drip(self, piece: bytes, every: float) -> None:
-        end = time.monotonic() + FOREVER
-        while time.monotonic() < end and not self.server.stopping.is_set():
-            self.wfile.write(piece)
-            self.wfile.flush()
-            time.sleep(every)
+        """Send `piece` every `every` seconds until the client hangs up or the stub stops: truly forever."""
+        assert isinstance(self.server, FaultStub)
+        while not self.server.stopping.is_set():
+            try:
+                self.wfile.write(piece)
+                self.wfile.flush()
+            except (BrokenPipeError, ConnectionResetError):
+                self.server.hung_up.set()
+                break
+            self.server.stopping.wait(every)
         self.close_connection = True
 
     def _send(self, status: int, body: bytes, headers: dict[str, str] | None = None) -> None:

@@ -10,8 +10,9 @@ from pathlib import Path
 import pytest
 
 from nlap_local.backends.bench import plan_schema
+from nlap_local.backends.catalog import ModelEntry
 
-from .backend_helpers import require_default_model, require_module
+from .backend_helpers import require_module
 
 
 def nlap(*args: str) -> subprocess.CompletedProcess[str]:
@@ -24,9 +25,8 @@ def test_help_texts() -> None:
         assert done.returncode == 0 and "Usage:" in done.stdout
 
 
-def test_generate_under_a_schema_prints_one_json_document(tmp_path: Path) -> None:
+def test_generate_under_a_schema_prints_one_json_document(default_model: ModelEntry, tmp_path: Path) -> None:
     require_module("llama_cpp")
-    require_default_model()
     schema = tmp_path / "plan.json"
     schema.write_text(json.dumps(plan_schema([3, 5], max_actions=1)))
     done = nlap("generate", "--schema", str(schema), "--max-tokens", "120", "--json",
@@ -46,9 +46,9 @@ def test_a_bad_schema_file_is_a_one_paragraph_error(tmp_path: Path) -> None:
     assert "Traceback" not in done.stderr
 
 
-def test_bench_backends_times_free_constrained_and_step_by_step_decoding() -> None:
+def test_bench_backends_times_free_constrained_and_step_by_step_decoding(default_model: ModelEntry) -> None:
     require_module("llama_cpp")
-    entry = require_default_model()
+    entry = default_model
     done = nlap("bench", "backends", "--model", entry.id, "--backend", "llama_cpp", "--tokens", "24", "--repeats", "1",
                 "--json")
     assert done.returncode == 0, done.stderr

@@ -12,9 +12,8 @@ from typing import Any
 import pytest
 
 import nlap_local.backends
+from nlap_local.backends.catalog import ModelEntry
 from nlap_local.core.errors import MissingExtraError
-
-from .backend_helpers import require_default_model
 
 PACKAGE = Path(nlap_local.backends.__file__).parent
 FORBIDDEN_LAYERS = ("nlap_local.sim", "nlap_local.tasks", "nlap_local.perception", "nlap_local.policy",
@@ -58,8 +57,9 @@ def block_import(monkeypatch: pytest.MonkeyPatch) -> Any:
 
 
 @pytest.mark.parametrize("module, extra", [("llama_cpp", "llama"), ("torch", "hf"), ("llguidance", "llama")])
-def test_missing_extra_names_what_to_install(block_import: Any, module: str, extra: str) -> None:
-    entry = require_default_model()  # the file is checked before any library is imported
+def test_missing_extra_names_what_to_install(default_model: ModelEntry, block_import: Any, module: str,
+                                             extra: str) -> None:
+    entry = default_model  # the file is checked before any library is imported
     block_import(module)
     from nlap_local.backends.hf import TransformersBackend
     from nlap_local.backends.llamacpp import LlamaCppBackend

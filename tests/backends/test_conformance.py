@@ -21,7 +21,7 @@ from nlap_local.backends.replay import ReplayBackend
 from nlap_local.backends.scripted import ScriptedBackend
 
 from .backend_helpers import require_default_model, require_module
-from .fault_server import fault_server
+from .fault_server import fault_stub
 
 Case = Callable[[], contextlib.AbstractContextManager[Backend]]
 
@@ -56,7 +56,7 @@ def http(dialect: str) -> Iterator[Backend]:
     Under gbnf the check also asks for free reasoning before the JSON; the script's fourth reply has it.
     """
     script = ["ok", "ok", "ok", 'ok:The red block is there.```json\n{"answer": "yes"}'] if dialect == "gbnf" else []
-    with fault_server(script) as server:
+    with fault_stub(script) as server:
         yield OpenAIHttpBackend(HttpConfig(server.base_url, "m", dialect=dialect, backoff_s=0.01))
 
 
@@ -73,6 +73,7 @@ SKIPS = {"scripted": {"local_surface", "prefix_reuse", "seeded_sampling", "free_
          "openai_http-json_schema": SERVER_SKIPS, "openai_http-json_object": SERVER_SKIPS,
          "openai_http-gbnf": SERVER_SKIPS, "openai_http-none": SERVER_SKIPS | {"free_reasoning"}}
 ALL_CASES = {name: case for cases in CASES.values() for name, case in cases.items()}
+PULLS = {*CASES["llama_cpp"], *CASES["transformers"]}  # local() pulls the default model from PyPI on a fresh machine
 
 
 def test_every_backend_id_has_a_conformance_case() -> None:
@@ -80,7 +81,8 @@ def test_every_backend_id_has_a_conformance_case() -> None:
     assert set(ALL_CASES) == set(SKIPS)
 
 
-@pytest.mark.parametrize("case", sorted(ALL_CASES))
+@pytest.mark.parametrize("case", [pytest.param(name, marks=[pytest.mark.network] if name in PULLS else [])
+                                  for name in sorted(ALL_CASES)])
 def test_backend_passes_check_backend(case: str) -> None:
     with ALL_CASES[case]() as backend:
         report = check_backend(backend)

@@ -8,7 +8,6 @@ import socket
 import subprocess
 import sys
 import threading
-import time
 import urllib.request
 from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -22,8 +21,9 @@ from nlap_local.backends.constraint import OutputConstraint, ReasoningPrefix
 from nlap_local.backends.errors import ConstraintError, HttpBackendError
 from nlap_local.backends.fetch import require_cached
 from nlap_local.backends.openai_http import HttpConfig, OpenAIHttpBackend
+from tests.waiting import wait_for
 
-from .backend_helpers import IDS, planning_request, require_default_model, require_module
+from .backend_helpers import IDS, planning_request, require_module
 
 
 def free_port() -> int:
@@ -33,29 +33,38 @@ def free_port() -> int:
 
 
 @pytest.fixture(scope="module")
-def llama_server() -> Iterator[str]:
+def llama_server(default_model: Any, tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """`python -m llama_cpp.server` with the default GGUF on 127.0.0.1, for this module's tests."""
     require_module("llama_cpp")
     require_module("uvicorn")
-    model = require_cached(require_default_model())
+    model = require_cached(default_model)
     port = free_port()
-    process = subprocess.Popen([sys.executable, "-m", "llama_cpp.server", "--model", str(model), "--host", "127.0.0.1",
-                                "--port", str(port), "--n_threads", "2", "--n_ctx", "2048", "--verbose", "false"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    log = tmp_path_factory.mktemp("llama-server") / "stderr.txt"
+    with log.open("wb") as stderr:  # a file, not a pipe: nobody reads it while the server runs
+        process = subprocess.Popen([sys.executable, "-m", "llama_cpp.server", "--model", str(model), "--host",
+                                    "127.0.0.1", "--port", str(port), "--n_threads", "2", "--n_ctx", "2048",
+                                    "--verbose", "false"], stdout=subprocess.DEVNULL, stderr=stderr)
     base = f"http://127.0.0.1:{port}/v1"
-    deadline = time.monotonic() + 120
-    while True:
+
+    def answers() -> bool:
+        if process.poll() is not None:
+            pytest.fail(f"llama_cpp.server exited with {process.returncode}: {log.read_bytes()[-500:]!r}")
         try:
-            urllib.request.urlopen(base + "/models", timeout=2).read()
-            break
+            urllib.request.urlopen(base + "/models", timeout=5).read()
         except OSError:
-            if process.poll() is not None or time.monotonic() > deadline:
-                process.kill()
-                raise RuntimeError(f"llama_cpp.server did not start: {process.stderr.read()[-500:]!r}") from None
-            time.sleep(0.25)
-    yield base
-    process.terminate()
-    process.wait(timeout=30)
+            return False
+        return True
+
+    try:
+        wait_for(answers, 300, "llama_cpp.server to answer on " + base)
+        yield base
+    finally:
+        process.terminate()
+        try:
+            process.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
 
 
 def test_gbnf_dialect_gives_valid_deterministic_plans(llama_server: str, plan_constraint: OutputConstraint) -> None:
@@ -111,9 +120,11 @@ def test_json_dialects_cannot_express_free_reasoning() -> None:
 
 
 class Misbehaving(BaseHTTPRequestHandler):
-    """Answers by path: /fail500, /garbage, /flaky (500 once, then a reply), /slow, /bad400, /notchat."""
+    """Answers by path: /fail500, /garbage, /flaky (500 once, then a reply), /hang (nothing until `release` is
+    set, then closes), /bad400, /notchat."""
 
     hits: ClassVar[dict[str, int]] = {}
+    release: ClassVar[threading.Event] = threading.Event()
     reply: ClassVar[dict[str, Any]] = {"choices": [{"message": {"role": "assistant", "content": '{"answer": "yes"}'}, "finish_reason": "stop"}],
              "usage": {"prompt_tokens": 7, "completion_tokens": 5}}
 
@@ -121,8 +132,9 @@ class Misbehaving(BaseHTTPRequestHandler):
         self.rfile.read(int(self.headers.get("Content-Length", 0)))
         mode = self.path.split("/")[1]
         Misbehaving.hits[mode] = Misbehaving.hits.get(mode, 0) + 1
-        if mode == "slow":
-            time.sleep(1.5)
+        if mode == "hang":
+            Misbehaving.release.wait()
+            return
         if mode == "fail500" or (mode == "flaky" and Misbehaving.hits[mode] == 1):
             self._send(500, b'{"error": "boom"}')
         elif mode == "bad400":
@@ -152,6 +164,7 @@ def bad_server() -> Iterator[str]:
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
     yield f"http://127.0.0.1:{server.server_address[1]}"
+    Misbehaving.release.set()
     server.shutdown()
     server.server_close()
 
@@ -187,11 +200,18 @@ def test_a_transient_500_is_retried(bad_server: str) -> None:
 
 
 def test_timeout_is_classified_and_not_retried(bad_server: str) -> None:
+    # the server never answers, so only the client's deadline can end the call, however loaded the machine
     Misbehaving.hits.clear()
-    with pytest.raises(HttpBackendError) as caught:
-        backend_for(f"{bad_server}/slow", timeout_s=0.3, max_retries=2).generate(planning_request(YES_NO))
-    assert caught.value.kind == "timeout"
-    assert Misbehaving.hits["slow"] == 1
+    Misbehaving.release.clear()
+    try:
+        with pytest.raises(HttpBackendError) as caught:
+            backend_for(f"{bad_server}/hang", timeout_s=0.3, max_retries=2).generate(planning_request(YES_NO))
+    finally:
+        Misbehaving.release.set()
+    assert caught.value.kind == "timeout" and caught.value.attempts == 1
+    assert "within 0.3 s" in str(caught.value)
+    wait_for(lambda: "hang" in Misbehaving.hits, what="the server to count the request")
+    assert Misbehaving.hits["hang"] == 1
 
 
 def test_refused_connection_is_retried_then_classified() -> None:

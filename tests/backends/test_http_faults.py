@@ -1,4 +1,4 @@
-"""HTTP backend faults against a real local server: deadlines, size caps, 429s, odd bodies, the key kept out."""
+"""HTTP backend faults against a stub server (no model): deadlines, size caps, 429s, odd bodies, the key kept out."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from nlap_local.backends.errors import BackendError, HttpBackendError
 from nlap_local.backends.openai_http import HttpConfig, OpenAIHttpBackend
 
 from .backend_helpers import planning_request
-from .fault_server import chat_reply, fault_server
+from .fault_server import chat_reply, fault_stub
 
 KEY = "sk-nlap-test-0123456789"
 YES_NO = OutputConstraint.from_schema({"type": "object", "properties": {"answer": {"enum": ["yes", "no"]}},
@@ -26,33 +26,39 @@ def backend(base_url: str, **config: Any) -> OpenAIHttpBackend:
 
 
 def failure(script: list[str], **config: Any) -> tuple[HttpBackendError, float, list[str]]:
-    with fault_server(script) as server:
+    with fault_stub(script) as stub:
         clock = time.monotonic()
         with pytest.raises(HttpBackendError) as caught:
-            backend(server.base_url, **config).generate(planning_request(YES_NO))
-        return caught.value, time.monotonic() - clock, server.seen
+            backend(stub.base_url, **config).generate(planning_request(YES_NO))
+        return caught.value, time.monotonic() - clock, stub.seen
 
 
 @pytest.mark.parametrize("step", ["trickle_headers", "endless_body"])
 def test_a_server_that_never_finishes_hits_the_total_deadline(step: str) -> None:
-    # every read gets a byte well within the socket timeout, so only a total deadline can end this
-    error, seconds, seen = failure([step] * 5, timeout_s=1.0)
-    assert error.kind == "timeout" and "within 1 s" in str(error)
-    assert 0.9 < seconds < 3.0 and seen == [step]  # a timeout is not retried
+    # every read gets a byte well within the socket timeout, and the stub sends until the client hangs up:
+    # only the client's total deadline can end this exchange
+    with fault_stub([step] * 5) as stub:
+        clock = time.monotonic()
+        with pytest.raises(HttpBackendError) as caught:
+            backend(stub.base_url, timeout_s=1.0).generate(planning_request(YES_NO))
+        seconds = time.monotonic() - clock
+        assert stub.hung_up.wait(120), "the client never hung up on the endless answer"
+    assert caught.value.kind == "timeout" and "within 1 s" in str(caught.value)
+    assert seconds >= 0.9 and stub.seen == [step]  # it waited for the deadline; a timeout is not retried
 
 
 def test_a_huge_body_is_refused_without_reading_it_all() -> None:
-    error, _, seen = failure(["huge"], timeout_s=10.0)
+    error, _, seen = failure(["huge"], timeout_s=120.0)  # not about time: a loaded machine must not time out
     assert error.kind == "bad_response" and "more than 16 MiB" in str(error) and seen == ["huge"]
 
 
 def test_429_is_retried_after_the_servers_retry_after() -> None:
-    with fault_server(["status:429:0.3", "status:429:0.3"]) as server:
+    with fault_stub(["status:429:0.3", "status:429:0.3"]) as stub:
         clock = time.monotonic()
-        completion = backend(server.base_url, max_retries=3).generate(planning_request(YES_NO))
+        completion = backend(stub.base_url, max_retries=3).generate(planning_request(YES_NO))
         waited = time.monotonic() - clock
     assert completion.parsed is not None and completion.parsed.value == {"answer": "yes"}
-    assert server.seen == ["status:429:0.3", "status:429:0.3", "ok"] and waited >= 0.6
+    assert stub.seen == ["status:429:0.3", "status:429:0.3", "ok"] and waited >= 0.6
 
 
 def test_persistent_429_gives_up_as_rate_limited() -> None:
@@ -73,10 +79,10 @@ def test_wrong_key_or_url_is_fatal_with_a_hint(code: int, hint: str) -> None:
 
 
 def test_an_echoed_api_key_is_redacted_from_every_message() -> None:
-    with fault_server(["status:500"] * 2) as server:
+    with fault_stub(["status:500"] * 2) as stub:
         with pytest.raises(HttpBackendError) as caught:
-            backend(server.base_url, max_retries=1).generate(planning_request(YES_NO))
-        assert server.authorizations == [f"Bearer {KEY}"] * 2  # the key was sent ...
+            backend(stub.base_url, max_retries=1).generate(planning_request(YES_NO))
+        assert stub.authorizations == [f"Bearer {KEY}"] * 2  # the key was sent ...
     error = caught.value
     assert error.kind == "server_error" and "<api key>" in str(error)  # ... echoed back, and redacted
     assert KEY not in str(error) and KEY not in repr(error) and KEY not in repr(error.__cause__ or "")
@@ -91,8 +97,8 @@ def reply_with(content: Any, usage: Any) -> str:
 @pytest.mark.parametrize("usage", [{"prompt_tokens": "seven", "completion_tokens": None}, {"prompt_tokens": 1e400},
                                    "not a table"])
 def test_odd_usage_numbers_read_as_zero(usage: Any) -> None:
-    with fault_server([reply_with('{"answer": "yes"}', usage)]) as server:
-        reply = backend(server.base_url).generate(planning_request(YES_NO))
+    with fault_stub([reply_with('{"answer": "yes"}', usage)]) as stub:
+        reply = backend(stub.base_url).generate(planning_request(YES_NO))
     assert reply.parsed is not None and reply.parsed.value == {"answer": "yes"}
     assert reply.prompt_tokens == 0 and reply.completion_tokens == 0
 

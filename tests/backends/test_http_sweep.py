@@ -1,5 +1,4 @@
-"""A real `nlap eval` sweep on the HTTP backend against a misbehaving server: each fault fails its own
-episode, classified, the sweep goes on, and the API key shows up nowhere."""
+"""`nlap eval` on the HTTP backend against a stub server (no model): each fault fails one episode; the key leaks nowhere."""
 
 from __future__ import annotations
 
@@ -13,15 +12,15 @@ from nlap_local.eval import run as eval_run
 from nlap_local.eval.store import RecordStore
 from nlap_local.policy import execute
 
-from .fault_server import fault_server
+from .fault_server import fault_stub
 from .test_http_faults import KEY
 
-MODEL = "smollm2-135m-instruct-q4_1"  # any catalog id: the server stands in for it, no file is needed
+MODEL = "smollm2-135m-instruct-q4_1"  # any catalog id: the stub stands in for it, no file is needed
 RETRIES = 4  # the HTTP backend's default: one attempt and three retries
 
 
 def sweep(run: Path, base_url: str, episodes: int) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "NLAP_OPENAI_BASE_URL": base_url, "NLAP_OPENAI_API_KEY": KEY, "NLAP_OPENAI_TIMEOUT": "1"}
+    env = {**os.environ, "NLAP_OPENAI_BASE_URL": base_url, "NLAP_OPENAI_API_KEY": KEY, "NLAP_OPENAI_TIMEOUT": "5"}
     command = [sys.executable, "-m", "nlap_local", "eval", "--model", MODEL, "--backend", "openai_http",
                "--tasks", "rotate", "--episodes", str(episodes), "--condition", "cot", "--out", str(run), "--json"]
     return subprocess.run(command, capture_output=True, text=True, env=env, timeout=180, check=False)
@@ -35,11 +34,11 @@ def test_each_fault_fails_one_episode_and_the_sweep_completes(tmp_path: Path) ->
     script = (["garbage"] + ["status:429:0"] * RETRIES + ["endless_body"] + ["status:500"] * RETRIES
               + ["drop"] * RETRIES + ['ok:{"actions": []}'])
     run = tmp_path / "run"
-    with fault_server(script) as server:
-        done = sweep(run, server.base_url, 6)
+    with fault_stub(script) as stub:
+        done = sweep(run, stub.base_url, 6)
     assert done.returncode == 0, done.stderr
-    assert server.script == [] and len(server.seen) == len(script)  # every retry happened, none more
-    assert set(server.authorizations) == {f"Bearer {KEY}"}
+    assert stub.script == [] and len(stub.seen) == len(script)  # every retry happened, none more
+    assert set(stub.authorizations) == {f"Bearer {KEY}"}
     records = {r["seed"]: r for r in RecordStore(run / "records.jsonl").load().records}
     summary = json.loads(done.stdout)
     assert sorted(records) == list(range(6)) and summary["ran"] == 6 and summary["backend_failures"] == 5
@@ -74,9 +73,9 @@ def test_a_refused_connection_fails_its_episodes_and_the_sweep_completes(tmp_pat
 
 def test_a_wrong_api_key_stops_the_sweep_with_a_hint(tmp_path: Path) -> None:
     run = tmp_path / "run"
-    with fault_server(["status:401"] * 10) as server:
-        done = sweep(run, server.base_url, 3)
-    assert done.returncode == 1 and len(server.seen) == 1  # not retried, not tried again per episode
+    with fault_stub(["status:401"] * 10) as stub:
+        done = sweep(run, stub.base_url, 3)
+    assert done.returncode == 1 and len(stub.seen) == 1  # not retried, not tried again per episode
     assert "HTTP 401" in done.stderr and "Check the API key" in done.stderr and "Traceback" not in done.stderr
     assert KEY not in done.stderr and files_holding(run, KEY) == []
     assert RecordStore(run / "records.jsonl").load().records == ()

@@ -7,6 +7,7 @@ from typing import Any
 import pytest
 
 from nlap_local.backends.bench import SCENES, plan_schema
+from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.constraint import OutputConstraint, ReasoningPrefix, with_reasoning_field
 from nlap_local.backends.errors import ConstraintError
 from nlap_local.backends.protocol import GenerationRequest, Sampling, prefix_order
@@ -86,12 +87,11 @@ def test_prefix_order_groups_shared_prompts() -> None:
     assert prefix_order([a1, b1, a2, b2]) == [0, 2, 1, 3]
 
 
-def test_fast_forward_batches_forced_tokens_and_stays_valid(llama_backend: Any, plan_constraint: OutputConstraint) -> None:
+def test_fast_forward_batches_forced_tokens_and_stays_valid(llama_backend: Any, plan_constraint: OutputConstraint,
+                                                           default_model: ModelEntry) -> None:
     from nlap_local.backends.fetch import require_cached
     from nlap_local.backends.llamacpp import LlamaCppBackend
     from nlap_local.backends.options import LocalOptions
-
-    from .backend_helpers import require_default_model
 
     assert llama_backend.fast_forward  # the default
     request = planning_request(plan_constraint)
@@ -99,7 +99,7 @@ def test_fast_forward_batches_forced_tokens_and_stays_valid(llama_backend: Any, 
     assert fast.forced_tokens > 0 and fast.validation_error is None, fast.text
     assert llama_backend.generate(request).text == fast.text
     assert llama_backend._llm.detokenize(list(fast.token_ids)).decode() == fast.text
-    entry = require_default_model()
+    entry = default_model
     stepwise = LlamaCppBackend(entry, require_cached(entry), LocalOptions(fast_forward=False))
     try:
         slow = stepwise.generate(request)

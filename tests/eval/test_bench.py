@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from nlap_local.backends.catalog import DEFAULT_MODEL
+from nlap_local.backends.catalog import DEFAULT_MODEL, ModelEntry
 from nlap_local.cli.output import markdown_table
 from nlap_local.eval.reuse import condition_major, floor, in_order, sweep_prompts
 from nlap_local.eval.sweep import SweepConfig, validate
@@ -37,14 +37,10 @@ def test_floor_is_the_token_trie_size() -> None:
 
 
 @pytest.fixture(scope="module")
-def tokenizer():  # type: ignore[no-untyped-def]
-    from nlap_local.backends.catalog import get_entry
+def tokenizer(default_model: ModelEntry):  # type: ignore[no-untyped-def]
     from nlap_local.backends.llamacpp import LlamaTokenizer
 
-    from ..backends.backend_helpers import require_default_model
-
-    require_default_model()
-    loaded = LlamaTokenizer.from_entry(get_entry(DEFAULT_MODEL))
+    loaded = LlamaTokenizer.from_entry(default_model)
     yield loaded
     loaded.close()
 
@@ -72,7 +68,7 @@ def test_predicted_reuse_matches_a_real_sweep(tokenizer, tmp_path: Path) -> None
     assert measured == in_order(prompts).evaluated
 
 
-def test_bench_episode_replays_each_episode_on_raw_llama(tmp_path: Path) -> None:
+def test_bench_episode_replays_each_episode_on_raw_llama(default_model: ModelEntry, tmp_path: Path) -> None:
     config = tmp_path / "tiny.toml"
     config.write_text(textwrap.dedent("""
         tasks = ["visual_manipulation"]

@@ -60,3 +60,46 @@ def test_a_difference_is_named_by_cell_and_field(tmp_path: Path) -> None:
     other["seconds"]["total"] = 2.0
     assert record_differences([base], [other]) == ["rotate/L1/0/m/cot/ground_truth: plan.actions[0].rotation: 90 != 45"]
     assert record_differences([base], []) == ["rotate/L1/0/m/cot/ground_truth: only in the first run"]
+
+
+def write_run(run: Path, records: list[dict[str, object]], transcripts: dict[str, dict[str, object]]) -> None:
+    store = RecordStore(run / "records.jsonl")
+    for record in records:
+        store.append(record)
+    for name, document in transcripts.items():
+        (run / name).parent.mkdir(parents=True, exist_ok=True)
+        (run / name).write_text(json.dumps(document), encoding="utf-8")
+
+
+def cell(seed: int) -> dict[str, object]:
+    name = f"transcripts/m/cot/ground_truth/rotate-L1-seed{seed}.json"
+    return {"task": "rotate", "level": "L1", "seed": seed, "model": "m", "condition": "cot",
+            "describer": "ground_truth", "raw_output": "x", "transcript": name}
+
+
+def test_a_transcript_lost_from_one_run_is_a_difference(tmp_path: Path) -> None:
+    records = [cell(0), cell(1)]
+    names = [str(r["transcript"]) for r in records]
+    document = {"plan": {"raw_text": "x"}, "prefill_seconds": 0.5}
+    write_run(tmp_path / "a", records, {name: document for name in names})
+    write_run(tmp_path / "b", records, {names[0]: {**document, "prefill_seconds": 0.9}})
+    assert run_differences(tmp_path / "a", tmp_path / "b") == [f"{names[1]}: transcript only in the first run"]
+    assert run_differences(tmp_path / "b", tmp_path / "a") == [f"{names[1]}: transcript only in the second run"]
+    write_run(tmp_path / "c", records, {names[0]: document})
+    assert run_differences(tmp_path / "b", tmp_path / "c") == [
+        f"{names[1]}: transcript named by a record but missing from both runs"]
+
+
+def test_a_record_and_a_stray_transcript_in_one_run_only_are_differences(tmp_path: Path) -> None:
+    kept, dropped = cell(0), cell(1)
+    document = {"plan": {"raw_text": "x"}}
+    write_run(tmp_path / "a", [kept, dropped], {str(kept["transcript"]): document,
+                                                str(dropped["transcript"]): document})
+    write_run(tmp_path / "b", [kept], {str(kept["transcript"]): document})
+    assert run_differences(tmp_path / "a", tmp_path / "b") == [
+        "rotate/L1/1/m/cot/ground_truth: only in the first run",
+        f"{dropped['transcript']}: transcript only in the first run"]
+    # a transcript on disk that no record names (the process died before writing its record) still counts
+    write_run(tmp_path / "c", [kept], {str(kept["transcript"]): document, str(dropped["transcript"]): document})
+    assert run_differences(tmp_path / "b", tmp_path / "c") == [
+        f"{dropped['transcript']}: transcript only in the second run"]

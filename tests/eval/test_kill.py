@@ -9,10 +9,10 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from nlap_local.eval.store import TORN_WRITE_ENV, RecordStore, cell_key
+from tests.waiting import wait_for
 
 BASE = ["eval", "--model", "perfect-text", "--no-transcripts", "--no-report", "--quiet"]
 
@@ -28,13 +28,6 @@ def finish(run: Path, *args: str) -> subprocess.CompletedProcess[str]:
                           capture_output=True, text=True, timeout=180, check=False)
 
 
-def wait_for(condition: object, seconds: float = 60) -> None:
-    deadline = time.monotonic() + seconds
-    while not condition():  # type: ignore[operator]
-        assert time.monotonic() < deadline, "timed out waiting"
-        time.sleep(0.02)
-
-
 def one_record_per_cell(run: Path, cells: int) -> list[dict[str, object]]:
     loaded = RecordStore(run / "records.jsonl").load()
     assert loaded.duplicates == 0 and loaded.torn_tail_bytes == 0
@@ -47,9 +40,9 @@ def test_sigkill_inside_a_record_write_leaves_half_a_line_that_the_restart_redoe
     records, marker = run / "records.jsonl", run / "records.jsonl.torn"
     args = ("--tasks", "rotate", "--episodes", "5", "--workers", "1")
     process = start(run, *args, env={TORN_WRITE_ENV: "3"})  # the 3rd record write stops halfway
-    wait_for(marker.exists)
+    wait_for(marker.exists, what="the torn third record write")
     process.send_signal(signal.SIGKILL)
-    assert process.wait(timeout=10) == -signal.SIGKILL
+    assert process.wait(timeout=60) == -signal.SIGKILL
     on_disk = records.read_bytes()
     whole, torn = on_disk[: on_disk.rfind(b"\n") + 1], on_disk[on_disk.rfind(b"\n") + 1:]
     assert whole.count(b"\n") == 2 and torn.startswith(b'{"') and len(torn) > 100  # really half a record
@@ -69,11 +62,12 @@ def test_sigkill_while_baseline_workers_run_leaves_no_orphans_and_resumes(tmp_pa
     process = start(run, *args)
     group = process.pid  # the sweep, its forkserver, its workers and the resource tracker
     try:
-        wait_for(lambda: records.exists() and records.read_bytes().count(b"\n") >= 4)
+        wait_for(lambda: records.exists() and records.read_bytes().count(b"\n") >= 4, what="four records")
         assert len(members(group)) >= 4, "workers should be running"
         process.send_signal(signal.SIGKILL)  # the sweep alone, as the OOM killer would
-        assert process.wait(timeout=10) == -signal.SIGKILL
-        wait_for(lambda: members(group) == [], seconds=15)  # the workers notice and exit; nothing lingers
+        assert process.wait(timeout=60) == -signal.SIGKILL
+        # the workers notice and exit; nothing lingers (they take about a second; the deadline only ends a hang)
+        wait_for(lambda: members(group) == [], what="the orphaned workers to exit")
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(group, signal.SIGKILL)  # whatever a failed check left behind

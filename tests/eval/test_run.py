@@ -9,7 +9,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 from nlap_local.backends.protocol import common_prefix_length
@@ -17,6 +16,7 @@ from nlap_local.backends.scripted import ScriptedBackend
 from nlap_local.eval.run import run_sweep, store_for
 from nlap_local.eval.store import cell_key
 from nlap_local.eval.sweep import SweepConfig, cells, validate
+from tests.waiting import wait_for
 
 MODEL = "smollm2-135m-instruct-q4_1"  # a catalog id; the factory below answers for it with a script
 REPLY = "I am not sure which object to move."
@@ -107,40 +107,47 @@ def test_random_baseline_writes_schema_valid_plans(tmp_path: Path) -> None:
     assert all(r["plan"]["actions"] for r in records)
 
 
-SLOW_SWEEP = textwrap.dedent(f"""
-    import sys, time
+# The model answers `hold` calls, then blocks until killed: the kill lands mid-sweep however slow the machine.
+HELD_SWEEP = textwrap.dedent(f"""
+    import sys, threading
     from pathlib import Path
     from nlap_local.backends.scripted import ScriptedBackend
     from nlap_local.eval.run import run_sweep
     from nlap_local.eval.sweep import SweepConfig, validate
 
-    def slow(request):
-        time.sleep(0.25)
+    hold = int(sys.argv[2]) if len(sys.argv) > 2 else None
+    calls = 0
+
+    def held(request):
+        global calls
+        calls += 1
+        if hold is not None and calls > hold:
+            threading.Event().wait()
         return "no plan here"
 
     config = validate(SweepConfig(tasks=("rotate", "visual_manipulation"), episodes=3, models=("{MODEL}",),
                                   conditions=("cot", "no_cot"), transcripts=False))
-    run_sweep(config, Path(sys.argv[1]), progress=False, factory=lambda m: ScriptedBackend(slow, model_id=m))
+    run_sweep(config, Path(sys.argv[1]), progress=False, factory=lambda m: ScriptedBackend(held, model_id=m))
 """)
 
 
 def test_sigkill_mid_run_then_restart_ends_with_one_record_per_cell(tmp_path: Path) -> None:
-    script = tmp_path / "slow_sweep.py"
-    script.write_text(SLOW_SWEEP, encoding="utf-8")
+    script = tmp_path / "held_sweep.py"
+    script.write_text(HELD_SWEEP, encoding="utf-8")
     run_dir = tmp_path / "run"
     records = run_dir / "records.jsonl"
-    process = subprocess.Popen([sys.executable, str(script), str(run_dir)])
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and (not records.exists() or records.read_bytes().count(b"\n") < 4):
-        time.sleep(0.05)
-    process.send_signal(signal.SIGKILL)
-    assert process.wait(timeout=10) == -signal.SIGKILL
+    process = subprocess.Popen([sys.executable, str(script), str(run_dir), "4"])
+    try:
+        wait_for(lambda: records.exists() and records.read_bytes().count(b"\n") >= 4, what="four records")
+        process.send_signal(signal.SIGKILL)
+        assert process.wait(timeout=60) == -signal.SIGKILL
+    finally:
+        process.kill()
     kept = records.read_bytes()
-    done = kept.count(b"\n")
-    assert 4 <= done < 12, "the kill must land mid-sweep"
+    assert kept.count(b"\n") == 4 and kept.endswith(b"\n"), "the kill must land inside the fifth episode"
     with records.open("ab") as handle:  # what a kill inside write() would leave: a torn last line
         handle.write(b'{"task": "rotate", "level": "L1", "se')
-    subprocess.run([sys.executable, str(script), str(run_dir)], check=True, timeout=120)
+    subprocess.run([sys.executable, str(script), str(run_dir)], check=True, timeout=300)
     loaded = store_for(run_dir).load()
     assert loaded.duplicates == 0 and loaded.torn_tail_bytes == 0
     assert len(loaded.records) == 12 and len({cell_key(r) for r in loaded.records}) == 12
@@ -157,11 +164,9 @@ def test_ctrl_c_stops_cleanly_and_says_how_to_resume(tmp_path: Path) -> None:
                                start_new_session=True,
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     records = run_dir / "records.jsonl"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and (not records.exists() or records.read_bytes().count(b"\n") < 3):
-        time.sleep(0.05)
+    wait_for(lambda: records.exists() and records.read_bytes().count(b"\n") >= 3, what="three records")
     os.killpg(process.pid, signal.SIGINT)  # as a terminal's Ctrl-C does: the whole group, workers included
-    _, err = process.communicate(timeout=30)
+    _, err = process.communicate(timeout=120)
     assert process.returncode == 130, err
     assert "Traceback" not in err and "resume" in err and str(run_dir) in err
     kept = store_for(run_dir).load().records
