@@ -36,12 +36,34 @@ def line_of_value(text: str, value: str) -> int | None:
     return None
 
 
-def line_of(text: str, key: str) -> int | None:
-    """1-based line where `key` is first assigned or opens a table, if it can be found."""
+HEADER = re.compile(r"^\s*\[\[?\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
+
+
+def _table_lines(lines: list[str], table: str) -> range | None:
+    """The line indexes of one table's body: "" is the top level, "decoding" a [decoding] table,
+    "sources[1]" the second [[sources]] entry; None if the text has no such header."""
+    headers = [(i, m.group(1)) for i, line in enumerate(lines) if (m := HEADER.match(line))]
+    ends = [i for i, _ in headers[1:]] + [len(lines)]
+    if not table:
+        return range(0, headers[0][0] if headers else len(lines))
+    # "t.u" is a dotted table; "sources[0].parts[0]" an inline table inside an array entry, whose lines
+    # are that entry's
+    found = re.match(r"([^\[]+)\[(\d+)\]", table)
+    name, wanted = (found.group(1), int(found.group(2))) if found else (table, 0)
+    spans = [range(i + 1, end) for (i, header), end in zip(headers, ends, strict=True) if header == name]
+    return spans[wanted] if wanted < len(spans) else None
+
+
+def line_of(text: str, key: str, table: str = "") -> int | None:
+    """1-based line where `key` is assigned or opens a table, looked for first inside `table` (as a
+    TableReader names it: "", "decoding", "sources[1]"), then anywhere."""
     pattern = re.compile(rf"^\s*(\[\[?\s*)?[\"']?{re.escape(key)}[\"']?\s*(=|\]|\.)")
-    for number, line in enumerate(text.splitlines(), start=1):
-        if pattern.match(line):
-            return number
+    lines = text.splitlines()
+    span = _table_lines(lines, table)
+    for indexes in ([span] if span is not None else []) + [range(len(lines))]:
+        for i in indexes:
+            if pattern.match(lines[i]):
+                return i + 1
     return None
 
 
@@ -55,7 +77,7 @@ class TableReader:
         self.where = where
 
     def _location(self, key: str) -> str:
-        line = line_of(self.text, key)
+        line = line_of(self.text, key, self.where)
         return f"{self.path}:{line}" if line else str(self.path)
 
     def fail(self, key: str, problem: str) -> ConfigError:

@@ -147,3 +147,14 @@ def test_a_wrong_type_shows_the_value_and_what_was_expected(tmp_path: Path) -> N
     sub = table.sub("decoding", table.data["decoding"])
     with pytest.raises(ConfigError, match=r":8: 'decoding\.temperature' must be a string, not float 0\.5"):
         sub.get("temperature", str)
+
+
+def test_a_key_is_found_in_the_table_being_read_before_anywhere_else(tmp_path: Path) -> None:
+    text = ('max_tokens = 1\n[decoding]\nmax_tokens = 2\n[[sources]]\nkind = "pypi"\n'
+            '[[sources]]\nkind = "bogus"\n')
+    assert line_of(text, "max_tokens") == 1 and line_of(text, "max_tokens", "decoding") == 3
+    assert line_of(text, "kind", "sources[0]") == 5 and line_of(text, "kind", "sources[1]") == 7
+    assert line_of(text, "kind", "sources[5]") == 5  # no such table: the first assignment anywhere
+    path = tmp_path / "m.toml"
+    reader = TableReader(path, text, {}).sub("sources[1]", {"kind": "bogus"})
+    assert reader.fail("kind", "is wrong").message == f"{path}:7: 'sources[1].kind' is wrong."
