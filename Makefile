@@ -3,18 +3,20 @@ PYTHON ?= python3.11
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 MODEL  ?= smollm2-135m-instruct-q4_1
+# reproduce-small's model: the catalog model that solves the most episodes in its budget (README)
+SMALL_MODEL ?= qwen2.5-coder-0.5b-instruct-q4_k_m
 # llama-cpp-python builds from source; skipping the multimodal (llava) part halves the build, and
 # scripts/llama-cmake-args keeps ggml's AMX kernels out (they segfault here). pip caches the built
 # wheel, so only the first install on a machine pays for it.
 export CMAKE_ARGS ?= $(shell sh scripts/llama-cmake-args)
 PIP    := $(BIN)/python -m pip --disable-pip-version-check
 # The benchmarks `make bench` runs (`nlap bench all --only NAME` for each; empty: all of them).
-BENCHES ?= sim backends episode reuse fuzz
+BENCHES ?= sim backends episode throughput reuse fuzz
 
 .PHONY: help test reproduce-small reproduce lint bench golden clean-venv
 
 help:
-	@echo "make reproduce-small  set up, fetch the default model, run the small reproduction"
+	@echo "make reproduce-small  set up, fetch Qwen2.5-Coder-0.5B, run the small reproduction (SMALL_MODEL=... for another)"
 	@echo "make test             set up the dev environment and run the tests"
 	@echo "make lint             ruff + mypy"
 	@echo "make bench            run every benchmark and write BENCHMARKS.md"
@@ -38,9 +40,9 @@ test: $(VENV)/.stamp-dev
 # The small sweep (configs/reproduce-small.toml): the paper's 15 tasks at its levels, cot and no_cot, the
 # oracle and perfect-text baselines, sized to finish in about 15 minutes on 2 cores. Rerunning resumes.
 reproduce-small: $(VENV)/.stamp-run
-	$(BIN)/nlap models pull $(MODEL)
-	$(BIN)/nlap models verify $(MODEL)
-	$(BIN)/nlap eval --config configs/reproduce-small.toml --model $(MODEL) --model oracle --model perfect-text \
+	$(BIN)/nlap models pull $(SMALL_MODEL)
+	$(BIN)/nlap models verify $(SMALL_MODEL)
+	$(BIN)/nlap eval --config configs/reproduce-small.toml --model $(SMALL_MODEL) --model oracle --model perfect-text \
 		--out runs/reproduce-small
 
 # The paper's protocol (configs/reproduce.toml): 30 episodes per task; hours on 2 cores. Rerunning resumes.
@@ -54,10 +56,11 @@ lint: $(VENV)/.stamp-dev
 	$(BIN)/ruff check nlap_local tests
 	$(BIN)/mypy
 
-# Every benchmark, one after another, into BENCHMARKS.md (tables, exact commands, the machine); ~25 min.
+# Every benchmark, one after another, into BENCHMARKS.md (tables, exact commands, the machine); ~25 min,
+# plus about an hour for throughput (its results are kept in runs/bench-throughput and reused: delete it to re-measure).
 bench: $(VENV)/.stamp-dev
 	$(BIN)/nlap models pull $(MODEL)
-	$(BIN)/nlap models pull qwen2.5-coder-0.5b-instruct-q4_k_m
+	$(BIN)/nlap models pull qwen2.5-coder-0.5b-instruct-q4_k_m qwen2.5-coder-1.5b-instruct-q4_k_m
 	$(BIN)/nlap bench all --out BENCHMARKS.md $(foreach b,$(BENCHES),--only $(b))
 
 # The golden files (the describers' texts; every task's version and episodes): regenerate after a

@@ -26,7 +26,8 @@ class Capabilities:
     `deterministic`: the same greedy request gives the same text, with a cold or a warm cache.
     `seeded_sampling`: at temperature > 0 the same `Sampling.seed` gives the same text.
     `fast_forward`: tokens the grammar forces can be decoded as one batch (`LocalBackend.fast_forward`).
-    `multi_sequence`: several sequences are decoded at once (no backend does yet).
+    `multi_sequence`: several requests can run at once (`BatchBackend.generate_stream`; llama.cpp with
+    `LocalOptions.sequences` > 1 decodes them together in one context).
     """
 
     constraint: ConstraintMode = "none"

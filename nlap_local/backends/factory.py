@@ -28,7 +28,7 @@ def load_backend(model_id: str | None = None, backend: str | None = None, *,
         from nlap_local.backends.openai_http import HttpConfig, OpenAIHttpBackend
 
         config = http or HttpConfig.from_env(os.environ.get("NLAP_OPENAI_MODEL") or entry.id)
-        return OpenAIHttpBackend(config, entry.id, entry.sha256)
+        return OpenAIHttpBackend(config, entry.id, entry.sha256, sequences=(options or LocalOptions()).sequences)
     return _load_local(entry, name, options)
 
 

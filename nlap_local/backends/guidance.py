@@ -51,6 +51,16 @@ class TokenMasker:
         self._np = np
         self.consumed = 0  # tokens taken since reset (lets a logits processor catch up from input_ids)
 
+    def fork(self) -> TokenMasker:
+        """Another masker of the same compiled grammar, at its start, with its own matcher and mask buffer:
+        several sequences decoded together each need one."""
+        twin = object.__new__(TokenMasker)
+        twin._pristine, twin.n_vocab, twin._words, twin._np = self._pristine, self.n_vocab, self._words, self._np
+        twin._mask = self._np.zeros(self._words, dtype=self._np.int32)
+        twin.matcher = self._pristine.deep_copy()
+        twin.consumed = 0
+        return twin
+
     def reset(self) -> None:
         """Back to the start of the grammar, for the next request."""
         # A copy of the untouched matcher: reset() does not always recover a matcher that stopped.

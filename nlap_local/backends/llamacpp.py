@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from nlap_local.backends.batch_decode import Job, MultiSequenceContext
 from nlap_local.backends.capabilities import Capabilities
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.chat import ChatFormat, chat_format_for
@@ -37,7 +39,7 @@ class LlamaCppBackend:
 
     name = "llama_cpp"
     capabilities = Capabilities(constraint="llguidance", free_reasoning=True, prefix_reuse=True, token_ids=True,
-                                deterministic=True, seeded_sampling=True, fast_forward=True)
+                                deterministic=True, seeded_sampling=True, fast_forward=True, multi_sequence=True)
 
     def __init__(self, entry: ModelEntry, path: Path, options: LocalOptions | None = None) -> None:
         options = options or LocalOptions()
@@ -66,6 +68,9 @@ class LlamaCppBackend:
         self.chat_format: ChatFormat = _chat_format(self._llm, entry, path, options.chat_template)
         self._lltokenizer: Any = None  # built on first constrained request (~0.3-1 s), then kept
         self._maskers = MaskerCache(self._build_masker)
+        self.sequences = options.sequences
+        self._seq_ctx = options.context(entry.context_length)  # KV cells of each batched sequence
+        self._multi: MultiSequenceContext | None = None  # created by the first generate_stream
 
     @classmethod
     def from_entry(cls, entry: ModelEntry, options: LocalOptions | None = None) -> LlamaCppBackend:
@@ -128,6 +133,27 @@ class LlamaCppBackend:
         return finish_completion(collector, request, self.name, self.model_id, len(prompt), reused,
                                  first - start, end - first)
 
+    def generate_stream(self, requests: Iterable[GenerationRequest]) -> Iterator[tuple[int, Completion | Exception]]:
+        """Completions as they finish, `sequences` decoded together in a second context with a KV stream
+        of n_ctx cells per sequence (continuous batching: a finished sequence's slot takes the next request
+        at once; the prompts' shared prefix is evaluated once). With `sequences` 1 this is `generate` one
+        after another."""
+        if self.sequences == 1:
+            for index, request in enumerate(requests):
+                yield index, self.generate(request)
+            return
+        if self._multi is None:
+            self._multi = MultiSequenceContext(
+                self._llama_cpp, self._llm.model, self._vocab, self.n_vocab, self._seq_ctx, self.sequences,
+                self.threads, lambda ids: self._llm.detokenize(ids), self.fast_forward)
+
+        def jobs() -> Iterator[Job]:
+            for request in requests:
+                masker = self._maskers.get(request.constraint).fork() if request.constraint else None
+                yield request, self.tokenize_prompt(request), masker
+
+        yield from self._multi.stream(jobs(), self.name, self.model_id)
+
     def _prefill(self, prompt: list[int]) -> int:
         """Keep the longest cached prefix, evaluate the rest; returns how many prompt tokens were reused."""
         # The last prompt token is always evaluated on its own, as it is when the whole prompt is cached:
@@ -166,9 +192,14 @@ class LlamaCppBackend:
         """Forget the KV state (the next prompt is evaluated in full); benchmarks use it."""
         self._llama_cpp.llama_memory_clear(self._llama_cpp.llama_get_memory(self._ctx), True)
         self._held.clear()
+        if self._multi is not None:
+            self._multi.reset()
 
     def close(self) -> None:
         """Free the model."""
+        multi, self._multi = self._multi, None
+        if multi is not None:
+            multi.close()
         llm, self._llm = self._llm, None
         if llm is not None:
             llm.close()

@@ -9,6 +9,7 @@ import os
 import time
 import urllib.error
 import urllib.request
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -63,17 +64,22 @@ class OpenAIHttpBackend:
 
     name = "openai_http"
 
-    def __init__(self, config: HttpConfig, model_id: str | None = None, model_sha256: str = "") -> None:
+    def __init__(self, config: HttpConfig, model_id: str | None = None, model_sha256: str = "",
+                 sequences: int = 1) -> None:
+        if not 1 <= sequences <= 64:
+            raise BackendError(f"sequences must be 1..64, not {sequences}.")
         self.config = config
         self.model_id = model_id or config.model
         self.model_sha256 = model_sha256
+        self.sequences = sequences  # requests in flight at once (`generate_stream`)
 
     @property
     def capabilities(self) -> Capabilities:
         """The configured dialect's constraint mode. Prefix reuse, determinism and seeds are the server's
         business (the counts are what it reports), so none of them is promised here."""
         dialect = self.config.dialect
-        return Capabilities(constraint=constraint_mode(dialect), free_reasoning=dialect == "gbnf")
+        return Capabilities(constraint=constraint_mode(dialect), free_reasoning=dialect == "gbnf",
+                            multi_sequence=True)
 
     def body(self, request: GenerationRequest) -> dict[str, Any]:
         """The JSON body sent for `request` (the constraint in this server's dialect)."""
@@ -97,6 +103,34 @@ class OpenAIHttpBackend:
         reply = self._post_with_retries("/chat/completions", payload)
         wall = time.perf_counter() - start
         return self._completion(reply, request, wall)
+
+    def generate_stream(self, requests: Iterable[GenerationRequest]) -> Iterator[tuple[int, Completion | Exception]]:
+        """Up to `sequences` requests in flight at once, each on its own thread and connection (a server
+        with several slots, llama.cpp's `--parallel` or vLLM, batches them); completions in the order they
+        finish. A request's non-fatal HTTP error takes its place; a fatal one ends the stream."""
+        from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+
+        source = enumerate(requests)  # drawn on this thread only: callers build requests just in time
+        pool = ThreadPoolExecutor(self.sequences, thread_name_prefix="nlap-http")
+        running: dict[Future[Completion], int] = {}
+        try:
+            while True:
+                while len(running) < self.sequences and (item := next(source, None)) is not None:
+                    running[pool.submit(self.generate, item[1])] = item[0]
+                if not running:
+                    return
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in sorted(done, key=running.__getitem__):  # the same order when several finish
+                    index = running.pop(future)
+                    try:
+                        completion: Completion | Exception = future.result()
+                    except HttpBackendError as exc:
+                        if exc.fatal:
+                            raise
+                        completion = exc
+                    yield index, completion
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
 
     def _post_with_retries(self, path: str, payload: bytes) -> dict[str, Any]:
         attempts = 1 + max(0, self.config.max_retries)

@@ -28,6 +28,11 @@ class LocalOptions:
     allow_online: bool = False
     verbose: bool = False
     fast_forward: bool = True  # llama.cpp: decode tokens the grammar forces as one batch
+    sequences: int = 1  # requests served at once: llama.cpp decodes them together (`generate_stream`)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.sequences <= 64:
+            raise ValueError(f"sequences must be 1..64, not {self.sequences}")
 
     def threads(self) -> int:
         """Threads to run with."""

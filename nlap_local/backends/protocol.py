@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -164,6 +164,43 @@ class LocalBackend(Backend, Protocol):
     def reset(self) -> None:
         """Forget the KV state: the next prompt is evaluated in full."""
         ...
+
+
+@runtime_checkable
+class BatchBackend(Backend, Protocol):
+    """A backend that serves several requests at once (`capabilities.multi_sequence`): one model decoding
+    several sequences together (llama.cpp), or concurrent requests to a server that batches them."""
+
+    @property
+    def sequences(self) -> int:
+        """How many requests it serves at once (1: one after another)."""
+        ...
+
+    def generate_stream(self, requests: Iterable[GenerationRequest]) -> Iterator[tuple[int, Completion | Exception]]:
+        """(index in `requests`, completion) for each request, in the order they finish, up to `sequences`
+        at a time. A request is drawn only when it can start, so callers may build each one just in time.
+        A request that fails on its own (an HTTP server's answer) gets its non-fatal error in its place;
+        any other error ends the stream."""
+        ...
+
+
+def stream_completions(backend: Backend, requests: Iterable[GenerationRequest]
+                       ) -> Iterator[tuple[int, Completion | Exception]]:
+    """`generate_stream` where the backend serves several requests at once, else `generate` one after
+    another (in order), with the same contract."""
+    if isinstance(backend, BatchBackend) and backend.capabilities.multi_sequence and backend.sequences > 1:
+        yield from backend.generate_stream(requests)
+        return
+    from nlap_local.backends.errors import HttpBackendError
+
+    for index, request in enumerate(requests):
+        try:
+            completion: Completion | Exception = backend.generate(request)
+        except HttpBackendError as exc:
+            if exc.fatal:
+                raise
+            completion = exc
+        yield index, completion
 
 
 class LocalBackendClass(Protocol):

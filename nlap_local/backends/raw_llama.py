@@ -78,3 +78,86 @@ class RawLlama:
 
     def close(self) -> None:
         self._llm.close()
+
+
+class RawBatchLlama:
+    """`n_seq` sequences in their own KV streams, driven as the kit's batch context drives them, with no kit
+    code: a free slot takes the next job at once; the part of its prompt that differs from the held one is
+    evaluated in a hold sequence and copied to the slot; each step is one `llama_decode` of one completion
+    token per running sequence, then an argmax of each row."""
+
+    def __init__(self, path: Path, n_ctx_seq: int, n_seq: int, n_threads: int) -> None:
+        import llama_cpp
+        import numpy as np
+
+        self._llama_cpp, self._np = llama_cpp, np
+        self._llm = llama_cpp.Llama(str(path), n_ctx=256, n_threads=n_threads, verbose=False)  # the weights
+        params = llama_cpp.llama_context_default_params()
+        params.n_ctx, params.n_batch, params.n_ubatch = n_ctx_seq * (n_seq + 1), 512, 512
+        params.n_seq_max, params.kv_unified = n_seq + 1, False
+        params.n_threads = params.n_threads_batch = n_threads
+        self._ctx = llama_cpp.llama_init_from_model(self._llm.model, params)
+        self._memory = llama_cpp.llama_get_memory(self._ctx)
+        self._batch = llama_cpp.llama_batch_init(512, 0, 1)
+        self._n_vocab = int(self._llm.n_vocab())
+        self.n_seq = n_seq
+        self._held: list[int] = []
+
+    def replay(self, jobs: list[tuple[list[int], list[int]]]) -> float:
+        """Seconds for every (prompt, completion tokens) job, `n_seq` at a time (the last completion token
+        of each is produced, never fed back)."""
+        from nlap_local.backends.protocol import common_prefix_length
+
+        llama_cpp, hold = self._llama_cpp, self.n_seq
+        pending = list(enumerate(jobs))
+        running: dict[int, list[int]] = {}  # slot -> [position, tokens fed, job index]
+        start = time.perf_counter()
+        while pending or running:
+            for slot in range(self.n_seq):
+                if slot in running or not pending:
+                    continue
+                index, (prompt, _) = pending.pop(0)
+                body = prompt[:-1]
+                keep = common_prefix_length(self._held, body)
+                llama_cpp.llama_memory_seq_rm(self._memory, hold, keep, -1)
+                for at in range(keep, len(body), 512):
+                    self._decode([(t, at + i, hold, False) for i, t in enumerate(body[at: at + 512])])
+                self._held = list(body)
+                llama_cpp.llama_memory_seq_cp(self._memory, hold, slot, -1, -1)
+                running[slot] = [len(body), -1, index]
+            items = []
+            for slot, (pos, fed, index) in sorted(running.items()):
+                prompt, completion = jobs[index]
+                token = prompt[-1] if fed < 0 else completion[fed]
+                items.append((token, pos, slot, True))
+            self._decode(items)
+            for row, slot in enumerate(sorted(running)):
+                self._argmax(row)
+                state = running[slot]
+                state[0] += 1
+                state[1] += 1
+                if state[1] >= len(jobs[state[2]][1]) - 1:  # its last token is produced, not fed
+                    llama_cpp.llama_memory_seq_rm(self._memory, slot, -1, -1)
+                    del running[slot]
+        return time.perf_counter() - start
+
+    def _decode(self, items: list[tuple[int, int, int, bool]]) -> None:
+        llama_cpp, batch = self._llama_cpp, self._batch
+        batch.n_tokens = len(items)
+        for i, (token, pos, seq, logits) in enumerate(items):
+            batch.token[i], batch.pos[i], batch.n_seq_id[i] = token, pos, 1
+            batch.seq_id[i][0], batch.logits[i] = seq, logits
+        if llama_cpp.llama_decode(self._ctx, batch) != 0:
+            raise BackendError(f"raw llama_decode of {len(items)} tokens failed")
+
+    def _argmax(self, row: int) -> int:
+        logits: Any = self._np.ctypeslib.as_array(self._llama_cpp.llama_get_logits_ith(self._ctx, row),
+                                                  shape=(self._n_vocab,))
+        return int(logits.argmax())
+
+    def close(self) -> None:
+        ctx, self._ctx = self._ctx, None
+        if ctx:
+            self._llama_cpp.llama_batch_free(self._batch)
+            self._llama_cpp.llama_free(ctx)
+        self._llm.close()

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any
 
 from nlap_local.backends.capabilities import Capabilities
 from nlap_local.backends.errors import BackendError
@@ -22,15 +23,19 @@ class ScriptedBackend:
     name = "scripted"
 
     def __init__(self, replies: Sequence[str] | Callable[[GenerationRequest], str], model_id: str = "scripted",
-                 cycle: bool = False) -> None:
+                 cycle: bool = False, sequences: int = 1) -> None:
+        if not 1 <= sequences <= 64:
+            raise BackendError(f"sequences must be 1..64, not {sequences}.")
         self.model_id = model_id
+        self.sequences = sequences
         self.model_sha256 = ""
         self._replies = replies
         self._cycle = cycle
         self._next = 0
         self.requests: list[GenerationRequest] = []  # what was asked, for assertions
         same_every_time = callable(replies) or (cycle and len(set(replies)) == 1)
-        self.capabilities = Capabilities(constraint="none", deterministic=same_every_time)
+        self.capabilities = Capabilities(constraint="none", deterministic=same_every_time,
+                                         multi_sequence=sequences > 1)
 
     def generate(self, request: GenerationRequest) -> Completion:
         """The next scripted reply (or the callable's answer), validated."""
@@ -46,6 +51,24 @@ class ScriptedBackend:
             completion_tokens=len(text.split()), prefill_seconds=0.0, decode_seconds=0.0,
             prompt_tokens_evaluated=prompt_tokens, backend=self.name, model=self.model_id, parsed=parsed,
             validation_error=str(error) if error else None, validation_kind=error.kind if error else None)
+
+    def generate_stream(self, requests: Iterable[GenerationRequest]) -> Iterator[tuple[int, Completion | Exception]]:
+        """Up to `sequences` requests at once, scheduled as a model decoding them together would: each
+        takes one step per word of its reply, a free slot takes the next request at once, and completions
+        come back in the order they finish (ties in slot order)."""
+        source = enumerate(requests)
+        running: list[list[Any]] = []  # [steps left, index, completion], in slot order
+        while True:
+            while len(running) < self.sequences and (item := next(source, None)) is not None:
+                completion = self.generate(item[1])
+                running.append([max(completion.completion_tokens, 1), item[0], completion])
+            if not running:
+                return
+            for entry in running:
+                entry[0] -= 1
+            for entry in [e for e in running if e[0] == 0]:
+                running.remove(entry)
+                yield entry[1], entry[2]
 
     def _reply(self, request: GenerationRequest) -> str:
         if callable(self._replies):

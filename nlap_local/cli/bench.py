@@ -9,6 +9,7 @@ from nlap_local.cli.lazy import LazyGroup
 BENCHMARKS: dict[str, str] = {"sim": "nlap_local.cli.sim:bench_sim", "backends": "nlap_local.cli.bench_backends:backends",
                               "fuzz": "nlap_local.cli.fuzz:bench_fuzz",
                               "episode": "nlap_local.cli.bench_episode:bench_episode",
+                              "throughput": "nlap_local.cli.bench_throughput:bench_throughput",
                               "reuse": "nlap_local.cli.bench_reuse:bench_reuse", "all": "nlap_local.cli.bench_all:bench_all"}
 
 

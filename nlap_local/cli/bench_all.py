@@ -23,13 +23,15 @@ PLAN: list[tuple[str, list[str]]] = [
     ("episode", []),
     ("episode", ["--model", SECOND_MODEL, "--episodes", "4", "--repeats", "2"]),
     ("episode", ["--no-fast-forward", "--episodes", "4", "--repeats", "2"]),
+    ("throughput", ["--save", "runs/bench-throughput"]),  # about an hour; a result saved there is reused
     ("reuse", []),
     ("fuzz", []),
 ]
 
 
 @click.command("all")
-@click.option("--only", multiple=True, help="Run only these benchmarks (repeatable): sim, backends, episode, reuse, fuzz.")
+@click.option("--only", multiple=True, help="Run only these benchmarks (repeatable): sim, backends, episode, throughput, reuse, "
+                                         "fuzz.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=Path("BENCHMARKS.md"),
               show_default=True, help="The markdown file to write (rewritten after each benchmark).")
 def bench_all(only: tuple[str, ...], out: Path) -> None:

@@ -64,6 +64,9 @@ def _default_out(config: Any) -> Path:
 @click.option("--top-p", type=click.FloatRange(0, 1, min_open=True), default=None, help="Nucleus sampling mass.")
 @click.option("--top-k", type=click.IntRange(0), default=None, help="Top-k cut (0: none).")
 @click.option("--sampling-seed", type=click.IntRange(0), default=None, help="Seed of the sampler (temperature > 0).")
+@click.option("--parallel", type=click.IntRange(1, 64), default=None,
+              help="Model episodes in flight: llama.cpp decodes their LLM calls together in one context "
+                   "(default 1: one after another).")
 @click.option("--workers", type=click.IntRange(1, 64), default=None,
               help="Processes for the oracle/random/perfect-text baselines (models always run in one).")
 @click.option("--transcripts/--no-transcripts", default=None, help="Save a JSON transcript per episode.")
@@ -81,7 +84,8 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
                  episodes: int | None, first_seed: int | None, models: tuple[str, ...],
                  conditions: tuple[str, ...], describers: tuple[str, ...], backend: str | None,
                  max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
-                 sampling_seed: int | None, workers: int | None, transcripts: bool | None, gifs: bool | None,
+                 sampling_seed: int | None, parallel: int | None, workers: int | None, transcripts: bool | None,
+                 gifs: bool | None,
                  out: Path | None, rerun_changed: bool, make_report: bool, quiet: bool, as_json: bool) -> None:
     """Run a sweep: tasks x levels x episodes x models x conditions x describers, resumable.
 
@@ -95,7 +99,8 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
     flags = {"tasks": _split(tasks), "levels": _split(levels), "episodes": episodes, "first_seed": first_seed,
              "models": _split(models), "conditions": _split(conditions), "describers": _split(describers),
              "backend": backend, "max_tokens": max_tokens, "temperature": temperature, "top_p": top_p,
-             "top_k": top_k, "sampling_seed": sampling_seed, "workers": workers, "transcripts": transcripts,
+             "top_k": top_k, "sampling_seed": sampling_seed, "parallel": parallel, "workers": workers,
+             "transcripts": transcripts,
              "gifs": gifs}
     config, run_dir = _config(config_path, resume, flags)
     run_dir = run_dir or out or _default_out(config)

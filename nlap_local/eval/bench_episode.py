@@ -16,6 +16,9 @@ from typing import TYPE_CHECKING, Any
 from nlap_local.eval.sweep import Cell, SweepConfig, cells
 
 if TYPE_CHECKING:
+    from collections.abc import Iterable, Iterator
+
+    from nlap_local.backends.llamacpp import LlamaCppBackend
     from nlap_local.backends.protocol import Completion, GenerationRequest, LocalBackend
 
 
@@ -61,6 +64,39 @@ class _Recorder:
         """The bench closes the real backend itself."""
 
 
+class _StreamRecorder:
+    """Passes requests to the real backend, one at a time or as a stream (several in flight), and keeps
+    the requests and completions by index, for the raw replay after the pass."""
+
+    def __init__(self, inner: LlamaCppBackend) -> None:
+        self.inner = inner
+        self.name, self.model_id, self.model_sha256 = inner.name, inner.model_id, inner.model_sha256
+        self.capabilities, self.sequences = inner.capabilities, inner.sequences
+        self.requests: list[GenerationRequest] = []
+        self.completions: dict[int, Completion] = {}
+
+    def generate(self, request: GenerationRequest) -> Completion:
+        """One at a time (the K = 1 path)."""
+        self.requests.append(request)
+        completion = self.inner.generate(request)
+        self.completions[len(self.requests) - 1] = completion
+        return completion
+
+    def generate_stream(self, requests: Iterable[GenerationRequest]) -> Iterator[tuple[int, Completion | Exception]]:
+        def kept() -> Iterator[GenerationRequest]:
+            for request in requests:
+                self.requests.append(request)
+                yield request
+
+        for index, completion in self.inner.generate_stream(kept()):
+            if not isinstance(completion, Exception):
+                self.completions[index] = completion
+            yield index, completion
+
+    def close(self) -> None:
+        """The bench closes the real backend itself."""
+
+
 def bench_cells(config: SweepConfig, model: str, episodes: int) -> list[Cell]:
     """The first `episodes` model cells of the sweep, in run order."""
     chosen = [c for c in cells(replace(config, models=(model,)))][:episodes]
@@ -95,7 +131,8 @@ def measure(config: SweepConfig, model: str, episodes: int, repeats: int, *, fas
             for rep in range(repeats):
                 backend.reset()
                 run_dir = Path(scratch) / f"pass{rep}"
-                runner = PlannerCells(replace(config, models=(entry.id,)), run_dir, factory=lambda _: recorder)
+                runner = PlannerCells(replace(config, models=(entry.id,), parallel=1), run_dir,
+                                      factory=lambda _: recorder)
                 store = RecordStore(run_dir / "records.jsonl")
                 timings = []
                 for i, cell in enumerate(chosen):
@@ -130,6 +167,77 @@ def measure(config: SweepConfig, model: str, episodes: int, repeats: int, *, fas
     if profiler and profile:
         profiler.dump_stats(str(profile))
         result["profile"] = {"file": str(profile), "top": top_functions(profiler)}
+    return result
+
+
+def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: int, parallel: int, *,
+                     fast_forward: bool = True, raw: bool = True, progress: Any = None) -> dict[str, Any]:
+    """The slice with `parallel` episodes in flight, `repeats` times (the batch context's held prefix
+    forgotten before each): wall time and throughput of the whole slice, and raw llama.cpp replaying the
+    same token work through the same K-slot schedule (`raw_llama.RawBatchLlama`). Model loading apart."""
+    from nlap_local.backends.catalog import get_entry
+    from nlap_local.backends.fetch import require_cached
+    from nlap_local.backends.llamacpp import LlamaCppBackend
+    from nlap_local.backends.options import LocalOptions
+    from nlap_local.backends.raw_llama import RawBatchLlama
+    from nlap_local.core.hashing import sha256_text
+    from nlap_local.eval.runner import PlannerCells
+
+    entry = get_entry(model)
+    chosen = bench_cells(config, entry.id, episodes)
+    clock = time.perf_counter()
+    backend = LlamaCppBackend.from_entry(entry, LocalOptions(fast_forward=fast_forward, sequences=parallel))
+    load_s = time.perf_counter() - clock
+    walls, raws, tokens = [], [], {}
+    outputs: dict[str, str] = {}  # cell -> hash of its raw output, to count what differs between K
+    try:
+        with tempfile.TemporaryDirectory(prefix="nlap-bench-") as scratch:
+            for rep in range(repeats):
+                backend.reset()
+                recorder = _StreamRecorder(backend)
+
+                def serve(_: str, recorder: _StreamRecorder = recorder) -> Any:
+                    return recorder
+
+                runner = PlannerCells(replace(config, models=(entry.id,), parallel=parallel),
+                                      Path(scratch) / f"pass{rep}", factory=serve)
+                clock = time.perf_counter()
+                solved = 0
+                for done, record in enumerate(runner.stream(chosen), 1):
+                    solved += bool(record["success"])
+                    outputs[f"{record['task']}/{record['condition']}/{record['seed']}"] = sha256_text(
+                        record["raw_output"])[:12]
+                    if progress:
+                        progress(f"bench episode: pass {rep + 1}/{repeats}, {done}/{len(chosen)} episodes done "
+                                 f"({parallel} in flight)")
+                walls.append(time.perf_counter() - clock)
+                jobs = [(backend.tokenize_prompt(r), list(recorder.completions[i].token_ids))
+                        for i, r in enumerate(recorder.requests)]
+                tokens = {"prompt_tokens": sum(len(p) for p, _ in jobs),
+                          "completion_tokens": sum(len(c) for _, c in jobs),
+                          "prompt_tokens_evaluated": sum(c.prompt_tokens_evaluated for c in recorder.completions.values()),
+                          "forced_tokens": sum(c.forced_tokens for c in recorder.completions.values())}
+                if raw:
+                    if progress:
+                        progress(f"bench episode: pass {rep + 1}/{repeats}, raw llama.cpp replay")
+                    replay = RawBatchLlama(require_cached(entry), backend.n_ctx, parallel, backend.threads)
+                    try:
+                        raws.append(replay.replay(jobs))
+                    finally:
+                        replay.close()
+    finally:
+        backend.close()
+    wall = statistics.median(walls)
+    result: dict[str, Any] = {
+        "model": entry.id, "threads": backend.threads, "parallel": parallel, "fast_forward": fast_forward,
+        "episodes": len(chosen), "repeats": repeats, "load_s": round(load_s, 2), "wall_s": round(wall, 2),
+        "wall_per_pass": [round(w, 2) for w in walls], "episodes_per_hour": round(3600 * len(chosen) / wall, 1),
+        "completion_tokens_per_s": round(tokens["completion_tokens"] / wall, 1), **tokens, "solved": solved,
+        "outputs": dict(sorted(outputs.items())),
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
+    if raws:
+        result.update({"raw_s": round(statistics.median(raws), 2),
+                       "wall_over_raw": round(wall / statistics.median(raws), 4)})
     return result
 
 

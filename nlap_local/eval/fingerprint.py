@@ -48,6 +48,8 @@ class Fingerprints:
                     "decoding": as_record(merge(cell.model, self.config.decoding)),
                     "prompt": prompt_hash(cell.condition if cell.condition != NO_CONDITION else "zero_shot",
                                           cell.task)})
+        if self.config.parallel > 1:  # batched matrix products may round differently (measured: docs/eval.md)
+            out["parallel"] = self.config.parallel
         return out
 
     def of(self, cell: Cell) -> str:

@@ -170,21 +170,37 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
 
 def _records(config: SweepConfig, run_dir: Path, todo: list[Cell],
              factory: Callable[[str], Backend] | None) -> Iterator[dict[str, Any]]:
-    """Baselines first (in `config.workers` processes when > 1), then model cells in one process, in order."""
-    from nlap_local.eval.runner import PlannerCells
+    """Baselines first (in `config.workers` processes when > 1), then model cells in one process, in run
+    order, `config.parallel` episodes of a model in flight (records in the order they finish)."""
+    from nlap_local.eval.runner import PlannerCells, with_parallel
 
     baselines = [c for c in todo if c.is_baseline]
     models = [c for c in todo if not c.is_baseline]
-    if baselines and config.workers > 1:
-        yield from _parallel(config, run_dir, baselines)
-    else:
-        models = baselines + models
     runner = PlannerCells(config, run_dir, factory)
     try:
-        for cell in models:
-            yield runner.run(cell)
+        if baselines and config.workers > 1:
+            records = _parallel(config, run_dir, baselines)
+        else:
+            records = (runner.run(c) for c in baselines)
+        for record in records:
+            yield with_parallel(record, config.parallel)
+        for group in _by_model(models):
+            for record in runner.stream(group):
+                yield with_parallel(record, config.parallel)
     finally:
         runner.close()
+
+
+def _by_model(todo: list[Cell]) -> Iterator[list[Cell]]:
+    """Runs of consecutive cells of one model (a sweep's cells come grouped by model)."""
+    group: list[Cell] = []
+    for cell in todo:
+        if group and cell.model != group[0].model:
+            yield group
+            group = []
+        group.append(cell)
+    if group:
+        yield group
 
 
 def _parallel(config: SweepConfig, run_dir: Path, todo: list[Cell]) -> Iterator[dict[str, Any]]:

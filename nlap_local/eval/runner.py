@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 import subprocess
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -133,6 +133,30 @@ class PlannerCells:
             record["transcript"] = self._save(cell, run, record)
         return record
 
+    def stream(self, cells: Sequence[Cell]) -> Iterator[dict[str, Any]]:
+        """Records of model cells of one model, `config.parallel` episodes in flight (their LLM calls decoded
+        together, or concurrent on a server), in the order they finish."""
+        from nlap_local.eval.decoding import merge
+        from nlap_local.policy.planner import PlannerConfig
+        from nlap_local.policy.rollout import EpisodeCell, run_episodes
+
+        if len({c.model for c in cells}) > 1 or any(c.is_baseline for c in cells):
+            raise ValueError("stream() runs model cells of one model")
+        if self._fingerprints is None:
+            self._fingerprints = Fingerprints(self.config)
+        sampling = merge(cells[0].model, self.config.decoding)
+        backend = self._backend_for(cells[0])
+        assert backend is not None
+        jobs = ((EpisodeCell(c.task, c.level, c.seed, c.describer), PlannerConfig(c.condition, sampling=sampling))
+                for c in cells)
+        for index, run in run_episodes(jobs, backend, frames=self.config.gifs and self.config.transcripts):
+            cell = cells[index]
+            record = record_from_run(cell, run, sum(run.seconds.values()), self._sha.get(cell.model, ""),
+                                     self._fingerprints.settings(cell), sampling)
+            if self.config.transcripts:
+                record["transcript"] = self._save(cell, run, record)
+            yield record
+
     def _backend_for(self, cell: Cell) -> Backend | None:
         if cell.model == PERFECT:
             return None
@@ -143,8 +167,11 @@ class PlannerCells:
         if cell.model != self._model:
             self.close()
             from nlap_local.backends.factory import load_backend
+            from nlap_local.backends.options import LocalOptions
 
-            self._backend = self.factory(cell.model) if self.factory else load_backend(cell.model, self.config.backend)
+            options = LocalOptions(sequences=self.config.parallel)
+            self._backend = (self.factory(cell.model) if self.factory
+                             else load_backend(cell.model, self.config.backend, options=options))
             self._model = cell.model
             self._sha[cell.model] = self._backend.model_sha256
         return self._backend
@@ -184,6 +211,11 @@ def record_from_run(cell: Cell, run: EpisodeRun, total: float, sha256: str, sett
             "prompt_tokens": completion.prompt_tokens, "completion_tokens": completion.completion_tokens,
             "prompt_tokens_reused": completion.prompt_tokens_reused, "finish_reason": completion.finish_reason,
             "oracle_success": run.oracle_success, "seconds": seconds, "finished_at": _now()}
+
+
+def with_parallel(record: dict[str, Any], parallel: int) -> dict[str, Any]:
+    """A record with the sweep's `parallel` (model episodes in flight) in its provenance."""
+    return {**record, "parallel": parallel}
 
 
 def run_baseline_cell(config: SweepConfig, run_dir: str, cell: Cell) -> dict[str, Any]:

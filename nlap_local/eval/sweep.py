@@ -22,7 +22,7 @@ NO_CONDITION = "-"  # baselines ignore the prompt condition; one cell per episod
 TASK_SETS = ("paper", "all")
 LEVEL_CHOICES = ("paper", "all", "L1", "L2", "L3", "L4")
 SWEEP_KEYS = ("name", "tasks", "levels", "episodes", "first_seed", "models", "conditions", "describers",
-              "backend", "decoding", "max_tokens", "workers", "transcripts", "gifs")
+              "backend", "decoding", "max_tokens", "parallel", "workers", "transcripts", "gifs")
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,7 @@ class SweepConfig:
     top_p: float | None = None
     top_k: int | None = None
     sampling_seed: int | None = None
+    parallel: int = 1  # model episodes in flight: their LLM calls decoded together (llama.cpp) or concurrent (HTTP)
     workers: int = 2  # processes for the baselines (measured: 2 halve their time on 2 cores); models use one
     transcripts: bool = True  # one JSON transcript per model episode (prompt, output, steps)
     gifs: bool = False  # top-view GIFs for the transcripts (costs a render per action)
@@ -66,7 +67,8 @@ class SweepConfig:
                 "first_seed": self.first_seed, "models": list(self.models), "conditions": list(self.conditions),
                 "describers": list(self.describers), "backend": self.backend, "max_tokens": self.max_tokens,
                 "temperature": self.temperature, "top_p": self.top_p, "top_k": self.top_k,
-                "sampling_seed": self.sampling_seed, "workers": self.workers, "transcripts": self.transcripts,
+                "sampling_seed": self.sampling_seed, "parallel": self.parallel, "workers": self.workers,
+                "transcripts": self.transcripts,
                 "gifs": self.gifs}
 
 
@@ -137,6 +139,8 @@ def validate(config: SweepConfig) -> SweepConfig:
         raise ConfigError(f"episodes must be at least 1, not {config.episodes}.")
     if config.workers < 1:
         raise ConfigError(f"workers must be at least 1, not {config.workers}.")
+    if not 1 <= config.parallel <= 64:
+        raise ConfigError(f"parallel must be 1 .. 64, not {config.parallel}.")
     from nlap_local.eval.decoding import check_override
 
     for name, value in config.decoding.items():
@@ -212,7 +216,8 @@ def load_sweep(path: Path) -> SweepConfig:
             episodes=count("episodes", base.episodes, 1), first_seed=count("first_seed", 0, 0),
             models=names("models", base.models), conditions=names("conditions", base.conditions),
             describers=names("describers", base.describers), backend=reader.get("backend", str, None),
-            workers=count("workers", base.workers, 1), transcripts=reader.get("transcripts", bool, True),
+            workers=count("workers", base.workers, 1), parallel=count("parallel", base.parallel, 1),
+            transcripts=reader.get("transcripts", bool, True),
             gifs=reader.get("gifs", bool, False), name=reader.get("name", str, path.stem), source=str(path),
             **_decoding_table(reader))
         return validate(config)

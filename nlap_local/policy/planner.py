@@ -110,20 +110,32 @@ class Planner:
     def plan(self, description: EpisodeDescription, task: str, step_budget: int) -> PlanResult:
         """Render, generate under the constraint, and parse (a parse failure is a result, not an error)."""
         prompt = self.render(description, task, step_budget)
-        request = GenerationRequest(prompt.messages(), prompt.constraint, self.config.sampling)
+        request = self.request(prompt)
         clock = time.perf_counter()
         try:
             completion = self.backend.generate(request)
         except HttpBackendError as exc:
             if exc.fatal:
                 raise
-            # this episode fails, classified; the sweep goes on (the backend already retried what it could)
-            error = f"backend {exc.kind}: {exc}"
-            completion = Completion("", "error", 0, 0, 0.0, time.perf_counter() - clock, backend=self.backend.name,
-                                    model=self.backend.model_id, validation_error=error,
-                                    validation_kind=f"backend_{exc.kind}")
-            return PlanResult(prompt, completion, ParsedPlan((), (), error, backend_failed=True))
+            return self.failed(prompt, exc, time.perf_counter() - clock)
+        return self.finish(prompt, completion)
+
+    def request(self, prompt: RenderedPrompt) -> GenerationRequest:
+        """The backend request for a rendered prompt."""
+        return GenerationRequest(prompt.messages(), prompt.constraint, self.config.sampling)
+
+    def finish(self, prompt: RenderedPrompt, completion: Completion) -> PlanResult:
+        """Parse a completion of `request(prompt)`."""
         return PlanResult(prompt, completion, parse_plan(completion.text, prompt.constraint.reasoning))
+
+    def failed(self, prompt: RenderedPrompt, exc: HttpBackendError, seconds: float) -> PlanResult:
+        """The result of a request the model's server failed: this episode fails, classified, and a sweep goes
+        on (the backend already retried what it could)."""
+        error = f"backend {exc.kind}: {exc}"
+        completion = Completion("", "error", 0, 0, 0.0, seconds, backend=self.backend.name,
+                                model=self.backend.model_id, validation_error=error,
+                                validation_kind=f"backend_{exc.kind}")
+        return PlanResult(prompt, completion, ParsedPlan((), (), error, backend_failed=True))
 
     def _example(self, task: str) -> tuple[str | None, Example | None]:
         if self.condition.example == "none":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Generator, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -12,7 +13,7 @@ from nlap_local.policy.planner import Planner, PlannerConfig, PlanResult, reason
 if TYPE_CHECKING:
     import numpy as np
 
-    from nlap_local.backends.protocol import Backend
+    from nlap_local.backends.protocol import Backend, Completion, GenerationRequest
 
 
 @dataclass(frozen=True)
@@ -37,22 +38,36 @@ class EpisodeRun:
                 "seconds": {k: round(v, 3) for k, v in self.seconds.items()}, "oracle_success": self.oracle_success}
 
 
-def run_episode(task_id: str, level: str | None, seed: int, backend: Backend | None,
-                config: PlannerConfig | None = None, *, describer: str = "ground_truth",
-                frames: bool = False, perfect: str = "oracle") -> EpisodeRun:
-    """Run one episode. `backend` None plans with the perfect-text backend: the oracle's plan as JSON
-    (`perfect` "oracle"), or that plan rewritten with the described centres (`perfect` "described")."""
+@dataclass(frozen=True)
+class EpisodeCell:
+    """Which episode to run: task, level (None: the task's first), seed and describer."""
+
+    task: str
+    level: str | None
+    seed: int
+    describer: str = "ground_truth"
+
+
+# An episode as a generator: it yields (planner, request) once, takes the completion (or the backend's
+# exception) sent back, and returns the EpisodeRun. One driver runs it alone, another runs K together.
+EpisodeSteps = Generator[tuple[Planner, "GenerationRequest"], "Completion | BaseException", EpisodeRun]
+
+
+def episode_steps(cell: EpisodeCell, backend: Backend | None, config: PlannerConfig | None = None, *,
+                  frames: bool = False, perfect: str = "oracle") -> EpisodeSteps:
+    """Sample, build and describe the episode and render its prompt; yield the request; parse and execute."""
+    from nlap_local.backends.errors import HttpBackendError
     from nlap_local.perception import describe
     from nlap_local.policy.perfect import described_plan, oracle_plan, perfect_backend
     from nlap_local.tasks import get_task
 
-    task = get_task(task_id)
-    level = level or task.levels[0]
-    spec = task.sample(seed, level)
+    task = get_task(cell.task)
+    level = cell.level or task.levels[0]
+    spec = task.sample(cell.seed, level)
     seconds: dict[str, float] = {}
     clock = time.perf_counter()
     with task.build(spec) as episode:
-        description = describe(episode, describer)
+        description = describe(episode, cell.describer)
         seconds["describe"] = time.perf_counter() - clock
         oracle_success = None
         planner = Planner(backend, config) if backend is not None else None
@@ -63,8 +78,15 @@ def run_episode(task_id: str, level: str | None, seed: int, backend: Backend | N
             if perfect == "described":
                 oracle = described_plan(oracle, description)
             planner = Planner(perfect_backend(oracle, mode), config)
+        prompt = planner.render(description, task.id, spec.step_budget)
         clock = time.perf_counter()
-        result = planner.plan(description, task.id, spec.step_budget)
+        answer = yield planner, planner.request(prompt)
+        if isinstance(answer, HttpBackendError) and not answer.fatal:
+            result = planner.failed(prompt, answer, time.perf_counter() - clock)
+        elif isinstance(answer, BaseException):
+            raise answer
+        else:
+            result = planner.finish(prompt, answer)
         seconds["plan"] = time.perf_counter() - clock
         shots = [_top(episode)] if frames else []
 
@@ -74,8 +96,55 @@ def run_episode(task_id: str, level: str | None, seed: int, backend: Backend | N
         clock = time.perf_counter()
         outcome = execute(episode, result.plan, description.id_to_body, shoot if frames else None)
         seconds["execute"] = time.perf_counter() - clock
-    return EpisodeRun(task.id, level, seed, description.to_text(), result, outcome, seconds, oracle_success,
+    return EpisodeRun(task.id, level, cell.seed, description.to_text(), result, outcome, seconds, oracle_success,
                       tuple(shots))
+
+
+def run_episode(task_id: str, level: str | None, seed: int, backend: Backend | None,
+                config: PlannerConfig | None = None, *, describer: str = "ground_truth",
+                frames: bool = False, perfect: str = "oracle") -> EpisodeRun:
+    """Run one episode. `backend` None plans with the perfect-text backend: the oracle's plan as JSON
+    (`perfect` "oracle"), or that plan rewritten with the described centres (`perfect` "described")."""
+    steps = episode_steps(EpisodeCell(task_id, level, seed, describer), backend, config, frames=frames,
+                          perfect=perfect)
+    planner, request = next(steps)
+    try:
+        answer: Completion | BaseException = planner.backend.generate(request)
+    except Exception as exc:  # the episode decides: a failed server request is its result, others raise
+        answer = exc
+    return _finish(steps, answer)
+
+
+def run_episodes(jobs: Iterable[tuple[EpisodeCell, PlannerConfig]], backend: Backend, *,
+                 frames: bool = False) -> Iterator[tuple[int, EpisodeRun]]:
+    """Run episodes of one model, (index in `jobs`, run) in the order they finish. Where the backend
+    serves several requests at once (`BatchBackend.sequences` > 1) that many episodes are in flight: each
+    is sampled, built and described when a slot is free, waits built for its completion, then executes."""
+    from nlap_local.backends.protocol import stream_completions
+
+    waiting: dict[int, EpisodeSteps] = {}
+
+    def requests() -> Iterator[GenerationRequest]:
+        for index, (cell, config) in enumerate(jobs):
+            steps = episode_steps(cell, backend, config, frames=frames)
+            waiting[index] = steps
+            yield next(steps)[1]
+
+    try:
+        for index, answer in stream_completions(backend, requests()):
+            yield index, _finish(waiting.pop(index), answer)
+    finally:
+        for steps in waiting.values():
+            steps.close()  # an error or a stop: leave no PyBullet world open
+
+
+def _finish(steps: EpisodeSteps, answer: Completion | BaseException) -> EpisodeRun:
+    try:
+        steps.send(answer)
+    except StopIteration as done:
+        run: EpisodeRun = done.value
+        return run
+    raise RuntimeError("an episode asked the model more than once")
 
 
 def _top(episode: Any) -> Any:

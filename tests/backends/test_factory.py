@@ -60,9 +60,11 @@ def test_every_list_of_backend_ids_derives_from_one_table() -> None:
 def test_local_classes_declare_fixed_capabilities() -> None:
     for name in LOCAL_BACKENDS:
         caps = BACKENDS.load(name).capabilities  # a class attribute: readable before any model loads
-        assert caps.constraint == "llguidance" and caps.token_ids and caps.prefix_reuse and not caps.multi_sequence
+        assert caps.constraint == "llguidance" and caps.token_ids and caps.prefix_reuse
     assert BACKENDS.load("llama_cpp").capabilities.fast_forward
     assert not BACKENDS.load("transformers").capabilities.fast_forward
+    assert BACKENDS.load("llama_cpp").capabilities.multi_sequence  # LocalOptions.sequences decides how many
+    assert not BACKENDS.load("transformers").capabilities.multi_sequence
 
 
 @pytest.mark.parametrize("dialect", sorted(DIALECTS))
@@ -70,7 +72,8 @@ def test_http_capabilities_follow_the_configured_dialect(dialect: str) -> None:
     caps = OpenAIHttpBackend(HttpConfig("http://127.0.0.1:1/v1", "m", dialect=dialect)).capabilities
     assert caps.constraint == dialect
     assert caps.free_reasoning == (dialect == "gbnf")
-    assert not (caps.prefix_reuse or caps.token_ids or caps.deterministic or caps.multi_sequence)
+    assert not (caps.prefix_reuse or caps.token_ids or caps.deterministic)
+    assert caps.multi_sequence  # concurrent requests; `sequences` (--parallel) decides how many
 
 
 def test_load_local_backend_refuses_a_server_backend() -> None:

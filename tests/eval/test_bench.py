@@ -90,6 +90,30 @@ def test_bench_episode_replays_each_episode_on_raw_llama(default_model: ModelEnt
     assert json.loads(step.stdout)["forced_tokens"] == 0 and result["forced_tokens"] > 0
 
 
+def test_bench_throughput_times_the_slice_with_k_in_flight_and_keeps_each_result(default_model: ModelEntry,
+                                                                                   tmp_path: Path) -> None:
+    config = tmp_path / "tiny.toml"
+    config.write_text(textwrap.dedent("""
+        tasks = ["visual_manipulation", "rotate"]
+        episodes = 1
+        conditions = ["zero_shot"]
+        max_tokens = 24
+    """))
+    saved = tmp_path / "saved"
+    args = ["bench", "throughput", "--model", default_model.id, "--parallel", "1,2", "--episodes", "2",
+            "--config", str(config), "--save", str(saved), "--json"]
+    done = nlap(*args)
+    assert done.returncode == 0, done.stderr
+    results = json.loads(done.stdout)["results"]
+    assert [r["parallel"] for r in results] == [1, 2] and all(r["episodes"] == 2 for r in results)
+    for r in results:
+        assert r["wall_s"] > 0 and r["raw_s"] > 0 and r["episodes_per_hour"] > 0 and 0 <= r["solved"] <= 2
+        assert r["prompt_tokens_evaluated"] < r["prompt_tokens"]  # the held prefix is shared, at K = 2 too
+    assert sorted(p.name for p in saved.iterdir()) == [f"{default_model.id}-k1.json", f"{default_model.id}-k2.json"]
+    again = nlap(*args)  # the saved results are reused, not measured again
+    assert "reusing" in again.stderr and json.loads(again.stdout)["results"] == results
+
+
 def test_bench_all_writes_machine_commands_and_tables(tmp_path: Path) -> None:
     out = tmp_path / "B.md"
     out.write_text("# Benchmarks\n\n## `nlap bench fuzz`\n\nan earlier fuzz table\n\n## `nlap bench sim`\n\nstale\n")

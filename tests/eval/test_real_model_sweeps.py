@@ -1,5 +1,6 @@
 """The real default model (SmolLM2-135M, llama.cpp, greedy) in a two-episode `nlap eval`: a second run gives the
-same records but for timings, and a SIGKILL inside an LLM call, then a restart, loses and changes nothing."""
+same records but for timings, and a SIGKILL inside an LLM call, then a restart, loses and changes nothing; the
+same with both episodes in flight (`--parallel 2`)."""
 
 from __future__ import annotations
 
@@ -82,3 +83,36 @@ def test_sigkill_inside_an_llm_call_then_restart_changes_nothing(reference: Path
     # The redone episode ran in a fresh process, so llama.cpp had no cached system prompt to reuse: that
     # count differs by design; the text and every other field must not.
     assert run_differences(reference, run, ignore=TIMING_FIELDS | {"prompt_tokens_reused"}) == []
+
+
+def test_two_in_flight_twice_give_identical_records(reference: Path, tmp_path: Path) -> None:
+    """`--parallel 2`: both episodes decode together, in one context; the same K gives the same records."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    for run in (a, b):
+        subprocess.run([*command(run), "--parallel", "2"], capture_output=True, text=True, timeout=300, check=True)
+    assert run_differences(a, b) == []
+    records = RecordStore(a / "records.jsonl").load().records
+    assert len(records) == 2 and {r["parallel"] for r in records} == {2}
+    assert all(r["valid_plan"] or r["finish_reason"] == "length" for r in records)
+
+
+def test_sigkill_with_two_llm_calls_in_flight_then_restart_ends_with_one_record_per_cell(tmp_path: Path,
+                                                                                        reference: Path) -> None:
+    run = tmp_path / "run"
+    records = run / "records.jsonl"
+    process = subprocess.Popen([*command(run), "--parallel", "2"], stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        model_file = str(get_entry(DEFAULT_MODEL).cache_path)
+        wait_for(lambda: model_file in Path(f"/proc/{process.pid}/maps").read_text(), 300, "the model to load")
+        start = cpu_seconds(process.pid)
+        wait_for(lambda: cpu_seconds(process.pid) - start >= 1.0, what="the batched LLM calls")
+        assert not records.exists() or records.read_bytes() == b"", "the kill must land before either finished"
+        process.send_signal(signal.SIGKILL)
+        assert process.wait(timeout=60) == -signal.SIGKILL
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+    done = subprocess.run([*command(run), "--parallel", "2"], capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    loaded = RecordStore(records).load()
+    assert len(loaded.records) == 2 == len({cell_key(r) for r in loaded.records}) and loaded.duplicates == 0

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import urllib.request
 from collections.abc import Iterator, Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -88,20 +89,24 @@ def transcript(run: Path, record: Mapping[str, Any]) -> dict[str, Any]:
     return json.loads((run / record["transcript"]).read_text(encoding="utf-8"))
 
 
-@pytest.fixture(scope="module")
-def http_run(default_model: ModelEntry, tmp_path_factory: pytest.TempPathFactory) -> Path:
+def served_sweep(model: ModelEntry, folder: Path, parallel: int = 1) -> Path:
     """The sweep with backend "openai_http", configured the way a user does it: NLAP_OPENAI_* variables."""
-    folder = tmp_path_factory.mktemp("http")
-    with llama_cpp_server(require_cached(default_model), default_model.id, folder / "server.log") as base_url, \
+    with llama_cpp_server(require_cached(model), model.id, folder / "server.log") as base_url, \
             pytest.MonkeyPatch.context() as env:
         env.setenv("NLAP_OPENAI_BASE_URL", base_url)
         env.setenv("NLAP_OPENAI_DIALECT", "gbnf")  # llama-cpp-python answers json_schema with a 500
         env.setenv("NLAP_OPENAI_TIMEOUT", HTTP_TIMEOUT_S)
         for name in ("NLAP_OPENAI_MODEL", "NLAP_OPENAI_API_KEY", "OPENAI_API_KEY"):
             env.delenv(name, raising=False)
-        result = run_sweep(sweep_config(default_model.id, "openai_http"), folder / "run", progress=False)
+        config = replace(sweep_config(model.id, "openai_http"), parallel=parallel)
+        result = run_sweep(config, folder / "run", progress=False)
     assert (result.ran, result.backend_failures) == (len(CELLS), 0)
     return folder / "run"
+
+
+@pytest.fixture(scope="module")
+def http_run(default_model: ModelEntry, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return served_sweep(default_model, tmp_path_factory.mktemp("http"))
 
 
 @pytest.fixture(scope="module")
@@ -179,3 +184,18 @@ def test_http_records_have_the_in_process_records_form(http_run: Path, in_proces
             assert http[cell][field] == local[cell][field], field
         # ... and the server's chat template renders the prompt to the very tokens the kit's rendering gives
         assert http[cell]["prompt_tokens"] == local[cell]["prompt_tokens"]
+
+
+@pytest.mark.slow
+def test_two_requests_in_flight_to_the_server_give_valid_classified_records(default_model: ModelEntry,
+                                                                              tmp_path: Path) -> None:
+    """`--parallel 2` sends both episodes' requests at once (llama-cpp-python's server answers them one after
+    the other; servers with slots batch them): each record is its own episode's, valid and classified."""
+    run = served_sweep(default_model, tmp_path, parallel=2)
+    records = records_by_cell(run)
+    assert set(records) == CELLS
+    for record in records.values():
+        assert record["parallel"] == 2 and record["settings"]["parallel"] == 2
+        assert record["valid_plan"] and record["finish_reason"] == "stop"
+        assert record["success"] == (record["reason"] is None)
+        assert transcript(run, record)["plan"]["raw_text"] == record["raw_output"]

@@ -31,7 +31,8 @@ def test_reproduce_small_runs_the_15_paper_tasks_at_the_paper_levels() -> None:
     config = load_sweep(REPO / "configs" / "reproduce-small.toml")
     assert set(config.tasks) == set(PAPER_TASKS) and len(config.tasks) == 15
     assert set(config.conditions) == {"cot", "no_cot"}
-    assert {"smollm2-135m-instruct-q4_1", "oracle", "perfect-text"} <= set(config.models)
+    assert {"qwen2.5-coder-0.5b-instruct-q4_k_m", "oracle", "perfect-text"} <= set(config.models)
+    assert config.parallel == 8 and config.episodes == 2  # the measured default (README)
     pairs = {(c.task, c.level) for c in cells(config)}
     assert pairs == {(r.task, "L1") for r in PLACEMENT} | {(r.task, "L4") for r in NOVEL_TASK}
 

@@ -1,0 +1,98 @@
+"""`nlap bench throughput`: model episodes per hour as K episodes decode together, per model, against K = 1."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from nlap_local.cli.output import emit_json, emit_table, json_option
+from nlap_local.core.progress import note
+
+MODELS = ("smollm2-135m-instruct-q4_1", "qwen2.5-coder-0.5b-instruct-q4_k_m", "qwen2.5-coder-1.5b-instruct-q4_k_m")
+NO_RAW = ("qwen2.5-coder-1.5b-instruct-q4_k_m",)  # its raw replay would double an hour-long benchmark
+
+
+def _ks(text: str) -> list[int]:
+    try:
+        ks = sorted({int(k) for k in text.split(",")})
+    except ValueError:
+        raise click.BadParameter(f"a comma-separated list of integers, not {text!r}") from None
+    if not ks or ks[0] < 1 or ks[-1] > 64:
+        raise click.BadParameter("each K must be 1 .. 64")
+    return ks
+
+
+@click.command("throughput")
+@click.option("--model", "models", multiple=True, help=f"Catalog ids (repeatable; default: {', '.join(MODELS)}).")
+@click.option("--parallel", "parallel", default="1,2,4,8", show_default=True, help="The K values, comma-separated.")
+@click.option("--episodes", type=click.IntRange(1), default=16, show_default=True,
+              help="The first model episodes of the sweep (reproduce-small unless --config).")
+@click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
+              help="Sweep TOML whose first model episodes form the slice.")
+@click.option("--no-raw-for", "no_raw", multiple=True, default=NO_RAW, show_default=True,
+              help="Models timed without the raw llama.cpp replay (repeatable).")
+@click.option("--save", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Keep each (model, K) result here as <model>-k<K>.json; a result already there is reused, so "
+                   "an interrupted benchmark resumes (delete the folder to measure again).")
+@json_option
+def bench_throughput(models: tuple[str, ...], parallel: str, episodes: int, config_path: Path | None,
+                     no_raw: tuple[str, ...], save: Path | None, as_json: bool) -> None:
+    """For each model and K, `nlap bench episode --parallel K` in its own process (so peak RSS is that
+    run's): the slice's wall time with K episodes in flight, model episodes per hour, the speed-up over
+    K = 1, kit wall / raw llama.cpp on the same K-slot schedule, and peak RSS. One pass each; run it alone
+    on the machine (under the shared lock)."""
+    ks = _ks(parallel)
+    results: list[dict[str, Any]] = []
+    for model in models or MODELS:
+        for k in ks:
+            results.append(_measure(model, k, episodes, config_path, model not in no_raw, save))
+    if as_json:
+        emit_json({"results": results})
+        return
+    base = {r["model"]: r for r in results if r["parallel"] == 1}
+    rows = []
+    for r in results:
+        one = base.get(r["model"])
+        speedup = f"{r['episodes_per_hour'] / one['episodes_per_hour']:.2f}x" if one else ""
+        rows.append([r["model"], r["parallel"], f"{r['wall_s']:.1f}", f"{r['episodes_per_hour']:.0f}", speedup,
+                     f"{r['completion_tokens_per_s']:.1f}", f"{r['wall_over_raw']:.3f}" if "wall_over_raw" in r else "",
+                     f"{r['solved']}/{r['episodes']}" if "solved" in r else "", _differing(r, one),
+                     f"{r['peak_rss_mb']:.0f}"])
+    emit_table(f"nlap bench throughput: the first {episodes} model episodes, K in flight",
+               ["model", "K", "wall s", "episodes/h", "vs K=1", "completion tok/s", "kit/raw", "solved",
+                "outputs != K=1", "peak RSS MB"], rows)
+
+
+def _differing(result: dict[str, Any], one: dict[str, Any] | None) -> str:
+    """How many of the slice's raw outputs differ from the K = 1 run's (batched rounding)."""
+    if one is None or "outputs" not in result or "outputs" not in one:
+        return ""
+    mine, theirs = result["outputs"], one["outputs"]
+    return f"{sum(mine[c] != theirs.get(c) for c in mine)}/{len(mine)}"
+
+
+def _measure(model: str, k: int, episodes: int, config_path: Path | None, raw: bool, save: Path | None) -> dict[str, Any]:
+    saved = save / f"{model}-k{k}.json" if save else None
+    if saved is not None and saved.is_file():
+        note(f"bench throughput: {model} K={k}: reusing {saved}")
+        result: dict[str, Any] = json.loads(saved.read_text(encoding="utf-8"))
+        return result
+    command = [sys.executable, "-m", "nlap_local", "bench", "episode", "--model", model, "--episodes", str(episodes),
+               "--repeats", "1", "--parallel", str(k), "--raw" if raw else "--no-raw", "--json"]
+    if config_path:
+        command += ["--config", str(config_path)]
+    note(f"bench throughput: {model} K={k} ...")
+    done = subprocess.run(command, stdout=subprocess.PIPE, text=True, check=False)
+    if done.returncode != 0:
+        raise click.ClickException(f"nlap bench episode --model {model} --parallel {k} failed "
+                                   f"(exit {done.returncode}); its messages are above.")
+    result = json.loads(done.stdout)
+    if saved is not None:
+        saved.parent.mkdir(parents=True, exist_ok=True)
+        saved.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    return result
