@@ -57,7 +57,7 @@ lint: $(VENV)/.stamp-dev
 	$(BIN)/mypy
 
 # Every benchmark, one after another, into BENCHMARKS.md (tables, exact commands, the machine); ~25 min,
-# plus about an hour for throughput (its results are kept in runs/bench-throughput and reused: delete it to re-measure).
+# plus about 40 min for throughput (its results are kept in runs/bench-throughput and reused: delete it to re-measure).
 bench: $(VENV)/.stamp-dev
 	$(BIN)/nlap models pull $(MODEL)
 	$(BIN)/nlap models pull qwen2.5-coder-0.5b-instruct-q4_k_m qwen2.5-coder-1.5b-instruct-q4_k_m

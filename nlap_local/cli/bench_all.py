@@ -23,7 +23,7 @@ PLAN: list[tuple[str, list[str]]] = [
     ("episode", []),
     ("episode", ["--model", SECOND_MODEL, "--episodes", "4", "--repeats", "2"]),
     ("episode", ["--no-fast-forward", "--episodes", "4", "--repeats", "2"]),
-    ("throughput", ["--save", "runs/bench-throughput"]),  # about an hour; a result saved there is reused
+    ("throughput", ["--parallel", "1,8", "--save", "runs/bench-throughput"]),  # ~40 min; saved results are reused
     ("reuse", []),
     ("fuzz", []),
 ]

@@ -11,8 +11,11 @@ from typing import Any
 class Tally:
     """Running counts over the records finished in this session (resumed ones count toward done only)."""
 
-    def __init__(self, total: int, done: int, todo_by_kind: Mapping[str, int] | None = None) -> None:
+    def __init__(self, total: int, done: int, todo_by_kind: Mapping[str, int] | None = None,
+                 parallel: int = 1) -> None:
         self.total, self.done, self.resumed = total, done, done
+        # K model episodes in flight: each record's seconds are its own time in flight, K of them overlap
+        self.parallel = parallel
         self.successes = self.finished = 0
         self.tokens = 0
         self.llm_seconds = 0.0
@@ -27,14 +30,15 @@ class Tally:
         self.done += 1
         self.finished += 1
         self.todo[kind] = max(0, self.todo.get(kind, 0) - 1)
-        self.spent[kind] = self.spent.get(kind, 0.0) + float((record.get("seconds") or {}).get("total", 0.0))
+        share = 1 / self.parallel if kind == "model" else 1.0
+        self.spent[kind] = self.spent.get(kind, 0.0) + share * float((record.get("seconds") or {}).get("total", 0.0))
         self.count[kind] = self.count.get(kind, 0) + 1
         self.wins[kind] = self.wins.get(kind, 0) + bool(record.get("success"))
         self.successes += bool(record.get("success"))
         seconds = record.get("seconds") or {}
         if record.get("completion_tokens") and (seconds.get("prefill", 0) + seconds.get("decode", 0)) > 0:
             self.tokens += int(record["completion_tokens"])
-            self.llm_seconds += float(seconds.get("prefill", 0)) + float(seconds.get("decode", 0))
+            self.llm_seconds += share * (float(seconds.get("prefill", 0)) + float(seconds.get("decode", 0)))
 
     @property
     def success_rate(self) -> float:

@@ -144,7 +144,7 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
         _check_models(config, todo)
     total = len(cells(config))
     kinds = {"baseline": sum(c.is_baseline for c in todo), "model": sum(not c.is_baseline for c in todo)}
-    tally = Tally(total, total - len(todo), kinds)
+    tally = Tally(total, total - len(todo), kinds, parallel=config.parallel)
     clock = time.perf_counter()
     failures = 0
     with SweepBar(tally, enabled=progress) as bar:

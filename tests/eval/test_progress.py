@@ -24,3 +24,13 @@ def test_eta_paces_each_kind_on_its_own() -> None:
     assert tally.done == 5 and tally.tokens_per_second == pytest.approx(600 / 24.0)
     assert tally.success_text() == "baseline 100 % of 1, model 0 % of 2"
     assert "5/14 episodes" in tally.line()
+
+
+def test_with_k_in_flight_model_episodes_overlap_in_the_eta_and_speed() -> None:
+    tally = Tally(total=10, done=0, todo_by_kind={"baseline": 2, "model": 8}, parallel=4)
+    tally.add(record(True, 0.1), "baseline")
+    tally.add(record(False, 12.0, tokens=300), "model")
+    tally.add(record(False, 12.0, tokens=300), "model")
+    # each model record spent 12 s in flight beside 3 others: 3 s of wall each
+    assert tally.eta() == pytest.approx(1 * 0.1 + 6 * 3.0)
+    assert tally.tokens_per_second == pytest.approx(600 / 6.0)
