@@ -6,7 +6,7 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 from nlap_local.backends.errors import ConstraintError, OutputValidationError
 
@@ -34,6 +34,26 @@ class ReasoningPrefix:
             raise ConstraintError("The reasoning bound max_chars must be positive.")
 
 
+@runtime_checkable
+class Staging(Protocol):
+    """Rules that tighten a constraint as the output is written: what may come next depends on what came.
+
+    A JSON Schema cannot say "the action names the id the table matched" or "a second pick starts where the
+    first put the object". A staging object can: `refine(text)` gives the constraint for the rest of an
+    output that starts with `text`, and the local backends switch to it as they decode (the text so far is
+    replayed into the new grammar, which must accept it). It must be hashable (constraints are cache keys).
+    Over HTTP only the static schema reaches the server; `check` then finds what broke the rules.
+    """
+
+    def refine(self, text: str) -> OutputConstraint | None:
+        """The tightened constraint for an output that starts with `text`; None: nothing to tighten yet."""
+        ...
+
+    def violation(self, text: str) -> str | None:
+        """Why a complete, schema-valid output breaks the rules (None: it keeps them)."""
+        ...
+
+
 @dataclass(frozen=True)
 class ParsedOutput:
     """A validated output: the reasoning text (mode b; "" otherwise) and the JSON value."""
@@ -53,10 +73,11 @@ class OutputConstraint:
     schema_json: str
     reasoning: ReasoningPrefix | None = None
     name: str = "output"
+    staging: Staging | None = None
 
     @classmethod
     def from_schema(cls, schema: Mapping[str, Any], *, reasoning: ReasoningPrefix | None = None,
-                    name: str = "output") -> OutputConstraint:
+                    name: str = "output", staging: Staging | None = None) -> OutputConstraint:
         """Check `schema` against the JSON Schema meta-schema and wrap it; a malformed one raises."""
         from jsonschema import Draft202012Validator
         from jsonschema.exceptions import SchemaError
@@ -67,7 +88,7 @@ class OutputConstraint:
             raise ConstraintError(f"The output schema '{name}' is not a valid JSON Schema: {exc.message} "
                                   f"(at {'/'.join(str(p) for p in exc.path) or 'the top'}).") from exc
         # Key order is kept: grammar engines emit properties in schema order (reasoning first, then plan).
-        return cls(json.dumps(dict(schema), separators=(",", ":"), ensure_ascii=False), reasoning, name)
+        return cls(json.dumps(dict(schema), separators=(",", ":"), ensure_ascii=False), reasoning, name, staging)
 
     @cached_property
     def schema(self) -> dict[str, Any]:
@@ -80,7 +101,10 @@ class OutputConstraint:
         reasoning = None
         if self.reasoning:
             reasoning = {"delimiter": self.reasoning.delimiter, "max_chars": self.reasoning.max_chars}
-        return {"name": self.name, "schema": self.schema, "reasoning": reasoning}
+        out = {"name": self.name, "schema": self.schema, "reasoning": reasoning}
+        if self.staging is not None:  # the rules are part of the request: a replay cache must tell them apart
+            out["staging"] = repr(self.staging)
+        return out
 
     def grammar_schema(self) -> dict[str, Any]:
         """The schema as handed to llguidance: one-line JSON with Python's separators, no free whitespace.
@@ -118,6 +142,9 @@ class OutputConstraint:
         except (ValueError, RecursionError) as exc:  # NaN/Infinity, a 5000-digit integer, absurd nesting
             raise OutputValidationError("invalid_json", f"The output is not usable JSON: {str(exc)[:160]}.") from exc
         self.validate_value(value)
+        problem = self.staging.violation(text) if self.staging is not None else None
+        if problem:
+            raise OutputValidationError("rules", f"The output breaks the plan's rules: {problem}.")
         return ParsedOutput(reasoning, value)
 
     def validate_value(self, value: Any) -> None:

@@ -13,8 +13,8 @@ from typing import Any
 from nlap_local.backends.errors import ConstraintError
 
 IGNORED = {"title", "description", "$schema", "$comment", "examples", "default", "x-guidance"}
-KNOWN = {"type", "properties", "required", "additionalProperties", "items", "minItems", "maxItems", "enum",
-         "const", "minimum", "maximum", "minLength", "maxLength", "anyOf", "oneOf"} | IGNORED
+KNOWN = {"type", "properties", "required", "additionalProperties", "items", "prefixItems", "minItems", "maxItems",
+         "enum", "const", "minimum", "maximum", "minLength", "maxLength", "anyOf", "oneOf"} | IGNORED
 STRING_CHAR = r'[^"\\\x00-\x1f] | "\\" ["\\/bfnrt]'
 
 
@@ -83,15 +83,26 @@ class _Builder:
         return '"{" ' + ' ", " '.join(parts) + ' "}"' if parts else '"{}"'
 
     def array(self, schema: dict[str, Any], where: str) -> str:
-        item = self.rule(self.value(schema.get("items", {}), f"{where}/items"))
         low, high = schema.get("minItems", 0), schema.get("maxItems")
         if high is not None and high < low:
             raise ConstraintError(f"GBNF: {where} has maxItems < minItems.")
         if high == 0:
             return '"[]"'
-        more_low = max(low - 1, 0)
-        more = f'("," " " {item}){{{more_low},{"" if high is None else high - 1}}}'
-        body = f'"[" {item} {more} "]"'
+        prefix = schema.get("prefixItems", [])[: high if high is not None else None]
+        heads = [self.rule(self.value(s, f"{where}/prefixItems/{i}")) for i, s in enumerate(prefix)]
+        if schema.get("items") is False:
+            item, high = None, len(heads) if high is None else min(high, len(heads))
+        else:
+            item = self.rule(self.value(schema.get("items", {}), f"{where}/items"))
+        # elements 0 .. k-1 follow prefixItems, the rest `items`; element i is optional once i >= minItems
+        k = len(heads)
+        tail = "" if item is None else \
+            f'("," " " {item}){{{max(low - k, 0) if k else max(low - 1, 0)},{"" if high is None else high - max(k, 1)}}}'
+        for i in range(k - 1, 0, -1):
+            step = f'"," " " {heads[i]} {tail}'.strip()
+            tail = f"({step})" if i < low else f"({step})?"
+        first = heads[0] if heads else item
+        body = f'"[" {first} {tail} "]"'.replace("  ", " ")
         return body if low > 0 else f'("[]" | {body})'
 
 

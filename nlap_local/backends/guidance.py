@@ -26,39 +26,60 @@ def grammar_text(llg: Any, constraint: OutputConstraint) -> str:
     return str(llg.LLMatcher.grammar_from_lark(constraint.lark_grammar()))
 
 
+def compile_matcher(llg: Any, tokenizer: Any, constraint: OutputConstraint) -> Any:
+    """A fresh llguidance matcher for `constraint`; a grammar llguidance refuses is a ConstraintError."""
+    grammar = grammar_text(llg, constraint)
+    is_error, messages = llg.LLMatcher.validate_grammar_with_warnings(grammar, tokenizer)
+    if is_error:
+        raise ConstraintError(f"The output constraint '{constraint.name}' cannot be compiled by llguidance: "
+                              f"{messages[0] if messages else 'unknown error'}")
+    matcher = llg.LLMatcher(tokenizer, grammar, log_level=0)
+    if matcher.is_error():
+        raise ConstraintError(f"The output constraint '{constraint.name}' cannot be compiled by llguidance: "
+                              f"{matcher.get_error()}")
+    return matcher
+
+
 class TokenMasker:
     """One llguidance matcher per compiled constraint, reset per request, with a reusable mask buffer.
 
     `n_vocab` is the width of the model's logits (it may exceed the tokenizer's word count: padding rows).
+    A constraint with `staging` is tightened as the text grows: whenever a token closes a JSON object the
+    staging is asked for the constraint of the rest, and the matcher is swapped for one of that grammar,
+    caught up with every token so far (`stages` counts the swaps).
     """
 
     def __init__(self, llg: Any, tokenizer: Any, constraint: OutputConstraint, n_vocab: int) -> None:
         import numpy as np
 
-        grammar = grammar_text(llg, constraint)
-        is_error, messages = llg.LLMatcher.validate_grammar_with_warnings(grammar, tokenizer)
-        if is_error:
-            raise ConstraintError(f"The output constraint '{constraint.name}' cannot be compiled by llguidance: "
-                                  f"{messages[0] if messages else 'unknown error'}")
-        self._pristine = llg.LLMatcher(tokenizer, grammar, log_level=0)
-        if self._pristine.is_error():
-            raise ConstraintError(f"The output constraint '{constraint.name}' cannot be compiled by llguidance: "
-                                  f"{self._pristine.get_error()}")
+        self._pristine = compile_matcher(llg, tokenizer, constraint)
+        self._llg, self._tokenizer, self._staging = llg, tokenizer, constraint.staging
+        self._stage_cache: dict[OutputConstraint, Any] = {}  # shared by forks: the same stages recur
         self.matcher = self._pristine.deep_copy()
         self.n_vocab = n_vocab
         self._words = (n_vocab + 31) // 32
         self._mask = np.zeros(self._words, dtype=np.int32)
         self._np = np
         self.consumed = 0  # tokens taken since reset (lets a logits processor catch up from input_ids)
+        self._start_request()
+
+    def _start_request(self) -> None:
+        self._tokens: list[int] = []
+        self._text = b""
+        self._stage: OutputConstraint | None = None
+        self.stages = 0
 
     def fork(self) -> TokenMasker:
         """Another masker of the same compiled grammar, at its start, with its own matcher and mask buffer:
         several sequences decoded together each need one."""
         twin = object.__new__(TokenMasker)
         twin._pristine, twin.n_vocab, twin._words, twin._np = self._pristine, self.n_vocab, self._words, self._np
+        twin._llg, twin._tokenizer, twin._staging = self._llg, self._tokenizer, self._staging
+        twin._stage_cache = self._stage_cache
         twin._mask = self._np.zeros(self._words, dtype=self._np.int32)
         twin.matcher = self._pristine.deep_copy()
         twin.consumed = 0
+        twin._start_request()
         return twin
 
     def reset(self) -> None:
@@ -66,6 +87,7 @@ class TokenMasker:
         # A copy of the untouched matcher: reset() does not always recover a matcher that stopped.
         self.matcher = self._pristine.deep_copy()
         self.consumed = 0
+        self._start_request()
 
     def allowed(self) -> Any:
         """A bool array over the vocabulary: which tokens the grammar allows next."""
@@ -78,10 +100,42 @@ class TokenMasker:
         if not self.matcher.consume_token(token):
             raise BackendError(f"The grammar refused token {token} after masking: {self.matcher.get_error()}")
         self.consumed += 1
+        if self._staging is not None:
+            self._tokens.append(token)
+            piece = bytes(self._tokenizer.decode_bytes([token]))
+            self._text += piece
+            if b"}" in piece:
+                self._restage()
+
+    def _restage(self) -> None:
+        """Swap to the staging's constraint for the text so far, if it changed."""
+        assert self._staging is not None
+        stage = self._staging.refine(self._text.decode("utf-8", errors="replace"))
+        if stage is None or stage == self._stage:
+            return
+        pristine = self._stage_cache.get(stage)
+        if pristine is None:
+            pristine = self._stage_cache[stage] = compile_matcher(self._llg, self._tokenizer, stage)
+            while len(self._stage_cache) > 256:
+                self._stage_cache.pop(next(iter(self._stage_cache)))
+        matcher = pristine.deep_copy()
+        taken = matcher.consume_tokens(self._tokens)  # True or a count, by llguidance version
+        if taken is False or (not isinstance(taken, bool) and taken != len(self._tokens)) or matcher.is_error():
+            raise BackendError(f"The staged constraint '{stage.name}' refuses the text written so far "
+                               f"({self._text[-80:]!r}): {matcher.get_error()}")
+        self.matcher, self._stage = matcher, stage
+        self.stages += 1
 
     def forced_tokens(self) -> list[int]:
-        """The tokens the grammar allows as the only continuation from here (not yet consumed)."""
-        return list(self.matcher.compute_ff_tokens())
+        """The tokens the grammar allows as the only continuation from here (not yet consumed). With staging
+        the run stops after a token that closes an object: the grammar may change there."""
+        forced = list(self.matcher.compute_ff_tokens())
+        if self._staging is None:
+            return forced
+        for i, token in enumerate(forced):
+            if b"}" in bytes(self._tokenizer.decode_bytes([token])):
+                return forced[: i + 1]
+        return forced
 
     @property
     def done(self) -> bool:

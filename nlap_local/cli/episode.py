@@ -22,7 +22,9 @@ PERFECT_NAMES = (PERFECT, "perfect_text", "perfect")
               help=f"Catalog model id (default: the kit's default model), or '{PERFECT}' for the oracle's plan "
                    "written as model text (the perfect-text ceiling).")
 @click.option("--backend", default=None, help="Backend for the model (default: the catalog entry's first).")
-@click.option("--condition", default="cot", show_default=True, help="Prompt condition: cot, no_cot, zero_shot.")
+@click.option("--condition", default="cot", show_default=True,
+              help="Prompt condition: cot, no_cot, zero_shot; add our modes with +: +anchored, +anchored-point, "
+              "+matching, +matching-after, +scN (e.g. cot+anchored+matching).")
 @click.option("--example", default=None,
               help="Whose example to show: 'same_task' or a task id (default: the paper's table).")
 @click.option("--reasoning-mode", type=click.Choice(["field", "prefix"]), default=None,

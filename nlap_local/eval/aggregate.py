@@ -23,7 +23,9 @@ class Column:
 
     @property
     def label(self) -> str:
-        name = self.model if self.condition == NO_CONDITION else f"{self.model} {self.condition}"
+        # a condition with our modes is not the paper's protocol: every column says so
+        ours = " (ours)" if _is_ours(self.condition) else ""
+        name = self.model if self.condition == NO_CONDITION else f"{self.model} {self.condition}{ours}"
         return name if self.describer == "ground_truth" else f"{name} [{self.describer}]"
 
     def sort_key(self) -> tuple[int, str, int, str]:
@@ -111,3 +113,18 @@ def aggregate(records: Iterable[Mapping[str, Any]]) -> Results:
         results.cells.setdefault(key, Stats()).add(record)
         results.columns.setdefault(column, Stats()).add(record)
     return results
+
+
+def _is_ours(condition: str) -> bool:
+    """Whether a condition turns on a mode of ours ("+" modifiers, or a condition file that sets one)."""
+    if condition == NO_CONDITION:
+        return False
+    if "+" in condition:
+        return True
+    from nlap_local.core.errors import NlapError
+    from nlap_local.policy.prompts import load_condition
+
+    try:
+        return load_condition(condition).ours
+    except NlapError:  # a record from a condition that no longer exists
+        return False

@@ -67,6 +67,9 @@ def paper_table(results: Results, title: str, level: str, rows: Sequence[PaperRo
     note = (f"Ours: success % [Wilson 95 % interval] n=episodes, at {level}; averages are the unweighted mean of "
             "the per-task rates, as the paper computes them. Published columns: the paper's GPT-3.5-turbo-1106 "
             "results (>= 30 episodes per task), VIMA 200M and Instruct2Act as the paper quotes them.")
+    if any("(ours)" in c.label for c in columns):
+        note += (" Columns marked (ours) add modes the paper did not have (anchored coordinates, a matching table, "
+                 "self-consistency; docs/planner.md): they are not the paper's protocol.")
     return Table(title, ("#", "task", *(c.label for c in columns), *PAPER_COLUMNS), tuple(body), note)
 
 

@@ -235,9 +235,14 @@ def _parallel(config: SweepConfig, run_dir: Path, todo: list[Cell]) -> Iterator[
 
 def exit_with(sweep_pid: int) -> None:
     """A worker's initializer: exit when the sweep process is gone. A worker blocks on its task queue and
-    would outlive a sweep killed with SIGKILL (and keep the forkserver alive with it)."""
+    would outlive a sweep killed with SIGKILL (and keep the forkserver alive with it). A terminal's Ctrl-C
+    reaches the whole process group; the sweep process handles it (it finishes the running cells and shuts
+    the pool down), so a worker ignores it rather than die with a traceback mid-cell."""
+    import signal
     import threading
     import time
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch() -> None:
         while _alive(sweep_pid):

@@ -48,7 +48,11 @@ def run_row(task: str, level: str, seeds: Sequence[int], config: PlannerConfig |
                           perfect=perfect)
         row.episodes += 1
         row.oracle_successes += bool(run.oracle_success)
-        if run.outcome.success:
+        invalid = run.result.completion.validation_error
+        if invalid:  # a text the constraint refuses is no ceiling: a model could not have written it
+            row.reasons[f"invalid: {invalid}"[:120]] += 1
+            row.failed_seeds.append(seed)
+        elif run.outcome.success:
             row.successes += 1
         else:
             row.reasons[f"{run.outcome.reason}: {run.outcome.detail}"[:120]] += 1

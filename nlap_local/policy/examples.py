@@ -22,6 +22,7 @@ def generate(task_id: str, seed: int, level: str | None = None) -> dict[str, Any
     """The example record for one seed, or None when the oracle does not solve that episode."""
     from nlap_local.perception import describe
     from nlap_local.policy.perfect import described_plan, oracle_plan, solves
+    from nlap_local.policy.plan_rules import truth_table
     from nlap_local.tasks import get_task
 
     task = get_task(task_id)
@@ -37,7 +38,8 @@ def generate(task_id: str, seed: int, level: str | None = None) -> dict[str, Any
     source = "described" if solves(task, spec, described.actions, description.id_to_body) else "oracle"
     actions = described.actions if source == "described" else plan.actions
     return {"task": task.id, "level": level, "seed": seed, "describer": "ground_truth", "plan_source": source,
-            "description": description.to_text(), "actions": list(actions)}
+            "description": description.to_text(), "actions": list(actions),
+            "matching": truth_table(description)}  # for our matching mode: which scene object each picture shows
 
 
 def first_solved(task_id: str, start: int = FIRST_SEED) -> dict[str, Any]:

@@ -9,7 +9,7 @@ from typing import Any
 
 from nlap_local.backends.constraint import ReasoningPrefix
 from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
-from nlap_local.policy.schema import REASONING_FIELD, plan_schema
+from nlap_local.policy.schema import MATCHING_FIELD, REASONING_FIELD, plan_schema
 
 MAX_DEPTH = 16  # a plan nests 4 deep ({"actions": [{"from": {...}}]}); deeper JSON is no plan
 
@@ -50,6 +50,7 @@ class ParsedPlan:
     actions: tuple[PlannedAction, ...]
     error: str | None = None  # set when the text holds no valid plan
     backend_failed: bool = False  # no text at all: the backend failed (a server down, a timeout)
+    matching: dict[str, Any] | None = None  # our matching mode: which scene object each picture shows
 
     @property
     def valid(self) -> bool:
@@ -83,10 +84,13 @@ def parse_plan(text: str, prefix: ReasoningPrefix | None) -> ParsedPlan:
     if prefix is None and isinstance(value, dict):
         steps = value.pop(REASONING_FIELD, [])
         reasoning = tuple(str(s) for s in steps) if isinstance(steps, list) else (str(steps),)
+    table = value.pop(MATCHING_FIELD, None) if isinstance(value, dict) else None
+    if table is not None and not isinstance(table, dict):
+        return ParsedPlan(reasoning, (), f"the {MATCHING_FIELD} table is not an object")
     problem = _schema_problem(value)
     if problem:
-        return ParsedPlan(reasoning, (), problem)
-    return ParsedPlan(reasoning, tuple(action_from_dict(a) for a in value["actions"]))
+        return ParsedPlan(reasoning, (), problem, matching=table)
+    return ParsedPlan(reasoning, tuple(action_from_dict(a) for a in value["actions"]), matching=table)
 
 
 def loads_finite(text: str) -> Any:

@@ -14,6 +14,7 @@ from nlap_local.tasks.spec import SWEEP, Action
 if TYPE_CHECKING:
     from nlap_local.backends.scripted import ScriptedBackend
     from nlap_local.perception.description import EpisodeDescription
+    from nlap_local.policy.plan_rules import PlanRules
     from nlap_local.tasks.base import Task
     from nlap_local.tasks.episode import Episode
     from nlap_local.tasks.spec import EpisodeSpec
@@ -142,13 +143,23 @@ def solves(task: Task, spec: EpisodeSpec, actions: tuple[dict[str, Any], ...], i
         return execute(episode, ParsedPlan((), tuple(action_from_dict(a) for a in actions)), id_to_body).success
 
 
-def perfect_text(plan: OraclePlan, mode: str) -> str:
-    """The model-shaped answer for `plan` in reasoning mode `mode`."""
-    return format_output(plan.actions, PERFECT_REASONING, mode)
+def perfect_text(plan: OraclePlan, mode: str, rules: PlanRules | None = None,
+                 description: EpisodeDescription | None = None) -> str:
+    """The model-shaped answer for `plan` in reasoning mode `mode`; with our modes' `rules`, the truth's
+    matching table and the plan anchored to the positions those rules allow."""
+    if rules is None or description is None:
+        return format_output(plan.actions, PERFECT_REASONING, mode)
+    from nlap_local.policy.plan_rules import anchored_plan, truth_table
+
+    table = truth_table(description) if rules.matching != "none" else None
+    return format_output(anchored_plan(plan.actions, rules, table), PERFECT_REASONING, mode, table=table,
+                         matching=rules.matching, point_first=rules.anchor == "point")
 
 
-def perfect_backend(plan: OraclePlan, mode: str) -> ScriptedBackend:
+def perfect_backend(plan: OraclePlan, mode: str, rules: PlanRules | None = None,
+                    description: EpisodeDescription | None = None) -> ScriptedBackend:
     """A scripted backend whose one reply is the perfect text (validated against the request's constraint)."""
     from nlap_local.backends.scripted import ScriptedBackend
 
-    return ScriptedBackend([perfect_text(plan, mode)], model_id=PERFECT_MODEL)
+    text = perfect_text(plan, mode, rules, description)
+    return ScriptedBackend([text], model_id=PERFECT_MODEL, cycle=True)  # as often as it is asked (samples)

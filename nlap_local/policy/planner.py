@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 from nlap_local.backends.constraint import (
@@ -20,6 +21,7 @@ from nlap_local.core.hashing import sha256_text
 from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
 from nlap_local.policy import coords
 from nlap_local.policy.parse import ParsedPlan, parse_plan
+from nlap_local.policy.plan_rules import PlanRules
 from nlap_local.policy.prompts import (
     REASONING_MODES,
     Condition,
@@ -30,6 +32,7 @@ from nlap_local.policy.prompts import (
     load_template,
 )
 from nlap_local.policy.schema import MAX_REASONING_STEPS, MAX_STEP_CHARS, PlanLimits, plan_json, plan_schema
+from nlap_local.policy.vote import Vote, vote
 
 if TYPE_CHECKING:
     from nlap_local.backends.protocol import Backend
@@ -72,15 +75,20 @@ class PlanResult:
     prompt: RenderedPrompt
     completion: Completion
     plan: ParsedPlan
+    vote: Vote | None = None  # self-consistency: how the plan was chosen (the completion sums all samples)
+    sample_texts: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         c = self.completion
-        return {"example_task": self.prompt.example_task, "template_hash": self.prompt.template_hash,
+        extra = {"vote": self.vote.to_dict(), "sample_texts": list(self.sample_texts)} if self.vote else {}
+        return {**extra, "example_task": self.prompt.example_task, "template_hash": self.prompt.template_hash,
                 "raw_text": c.text, "finish_reason": c.finish_reason, "prompt_tokens": c.prompt_tokens,
                 "completion_tokens": c.completion_tokens, "prefill_seconds": round(c.prefill_seconds, 3),
                 "decode_seconds": round(c.decode_seconds, 3), "backend": c.backend, "model": c.model,
                 "error": self.plan.error, "reasoning": list(self.plan.reasoning),
-                "actions": [a.to_dict() for a in self.plan.actions]}
+                "actions": [a.to_dict() for a in self.plan.actions],
+                **({"matching": self.plan.matching} if self.plan.matching is not None else {}),
+                **({"rules": c.validation_error} if c.validation_kind == "rules" else {})}
 
 
 class Planner:
@@ -92,41 +100,91 @@ class Planner:
         self.condition: Condition = load_condition(self.config.condition)
         self.mode = reasoning_mode(self.config)
 
+    def rules(self, description: EpisodeDescription, task: str, step_budget: int) -> PlanRules | None:
+        """Our modes' rules for this episode (None: the paper's free coordinates)."""
+        return episode_rules(self.condition, self.mode, description, task, step_budget)
+
     def render(self, description: EpisodeDescription, task: str, step_budget: int) -> RenderedPrompt:
         """The system and user messages and the per-episode constraint."""
-        limits = PlanLimits(description.scene_ids, step_budget)
-        constraint = make_constraint(limits, self.mode)
+        rules = self.rules(description, task, step_budget)
+        constraint = rules.constraint() if rules else make_constraint(PlanLimits(description.scene_ids, step_budget),
+                                                                       self.mode)
         example_task, example = self._example(task)
-        system = load_template(self.condition.system_template).render(system_values(self.mode))
+        system = load_template(self.condition.system_template).render(
+            system_values(self.mode, self.condition, rules))
         example_block = None if example is None else {
             "description": example.description,
-            "output": example_output(example, self.mode, self.condition.example == "with_reasoning")}
+            "output": example_output(example, self.mode, self.condition.example == "with_reasoning", self.condition)}
         user = load_template(self.condition.user_template).render(
             {"example": example_block, "episode": description.to_text(), "step_budget": step_budget,
-             "reasoning_mode": self.mode})
+             "reasoning_mode": self.mode, "matching": self.condition.matching})
         shared = system + "\x00" + json.dumps(example_block, sort_keys=True)
         return RenderedPrompt(system, user, constraint, example_task, sha256_text(shared)[:16])
 
     def plan(self, description: EpisodeDescription, task: str, step_budget: int) -> PlanResult:
         """Render, generate under the constraint, and parse (a parse failure is a result, not an error)."""
+        from nlap_local.backends.protocol import stream_completions
+
         prompt = self.render(description, task, step_budget)
-        request = self.request(prompt)
         clock = time.perf_counter()
-        try:
-            completion = self.backend.generate(request)
-        except HttpBackendError as exc:
-            if exc.fatal:
-                raise
-            return self.failed(prompt, exc, time.perf_counter() - clock)
-        return self.finish(prompt, completion)
+        answers: dict[int, Completion | BaseException] = dict(stream_completions(self.backend, self.requests(prompt)))
+        return self.finish_all(prompt, [answers[i] for i in sorted(answers)], time.perf_counter() - clock)
 
     def request(self, prompt: RenderedPrompt) -> GenerationRequest:
         """The backend request for a rendered prompt."""
         return GenerationRequest(prompt.messages(), prompt.constraint, self.config.sampling)
 
+    def requests(self, prompt: RenderedPrompt) -> tuple[GenerationRequest, ...]:
+        """The request, or with self-consistency the condition's N sampled ones (seeds seed .. seed + N - 1,
+        the same prompt, so their prefix is evaluated once)."""
+        if self.condition.samples == 1:
+            return (self.request(prompt),)
+        base = self.config.sampling
+        return tuple(GenerationRequest(prompt.messages(), prompt.constraint,
+                                       replace(base, temperature=self.condition.sample_temperature, seed=base.seed + k))
+                     for k in range(self.condition.samples))
+
+    def finish_all(self, prompt: RenderedPrompt, answers: Sequence[Completion | BaseException],
+                   seconds: float) -> PlanResult:
+        """The result of `requests(prompt)`: one answer as `finish`; several voted on, their costs summed.
+        A non-fatal server error counts as an invalid sample; any other exception is raised."""
+        results = []
+        for answer in answers:
+            if isinstance(answer, HttpBackendError) and not answer.fatal:
+                results.append(self.failed(prompt, answer, seconds))
+            elif isinstance(answer, BaseException):
+                raise answer
+            else:
+                results.append(self.finish(prompt, answer))
+        if len(results) == 1:
+            return results[0]
+        chosen = vote([r.plan for r in results])
+        won = results[chosen.winner]
+        cs = [r.completion for r in results]
+        total = replace(won.completion, completion_tokens=sum(c.completion_tokens for c in cs),
+                        forced_tokens=sum(c.forced_tokens for c in cs),
+                        prompt_tokens_evaluated=sum(c.prompt_tokens_evaluated for c in cs),
+                        prefill_seconds=sum(c.prefill_seconds for c in cs),
+                        decode_seconds=sum(c.decode_seconds for c in cs))
+        return PlanResult(prompt, total, won.plan, chosen, tuple(c.text for c in cs))
+
     def finish(self, prompt: RenderedPrompt, completion: Completion) -> PlanResult:
         """Parse a completion of `request(prompt)`."""
         return PlanResult(prompt, completion, parse_plan(completion.text, prompt.constraint.reasoning))
+
+    def constraint_record(self, prompt: RenderedPrompt) -> dict[str, Any]:
+        """How the episode's constraint was enforced: by whom, and whether our modes' rules were applied while
+        decoding (llguidance, staged) or only checked afterwards (a server gets the first stage's schema)."""
+        enforced = self.backend.capabilities.constraint if self.backend is not None else "none"
+        staged = prompt.constraint.staging is not None
+        return {"enforced_by": enforced, "rules": ("staged" if enforced == "llguidance" else "checked after")
+                if staged else "none"}
+
+    def modes_record(self) -> dict[str, Any]:
+        """Our modes as the condition sets them (records and transcripts; all "none"/1: the paper's protocol)."""
+        c = self.condition
+        return {"anchor": c.anchor, "matching": c.matching, "samples": c.samples,
+                **({"sample_temperature": c.sample_temperature} if c.samples > 1 else {})}
 
     def failed(self, prompt: RenderedPrompt, exc: HttpBackendError, seconds: float) -> PlanResult:
         """The result of a request the model's server failed: this episode fails, classified, and a sweep goes
@@ -142,6 +200,17 @@ class Planner:
             return None, None
         chosen = example_for(task, self.config.example)
         return chosen, load_example(chosen)
+
+
+def episode_rules(condition: Condition, mode: str, description: EpisodeDescription, task: str,
+                  step_budget: int) -> PlanRules | None:
+    """The rules of our modes for one episode under `condition` (None: the paper's free coordinates)."""
+    if condition.anchor == "none" and condition.matching == "none":
+        return None
+    from nlap_local.tasks import get_task
+
+    return PlanRules.for_episode(description, task, get_task(task).primitive, step_budget, anchor=condition.anchor,
+                                 matching=condition.matching, reasoning=mode, prefix_chars=PREFIX_MAX_CHARS)
 
 
 def reasoning_mode(config: PlannerConfig) -> str:
@@ -162,22 +231,35 @@ def make_constraint(limits: PlanLimits, mode: str) -> OutputConstraint:
                                         name="action_plan")
 
 
-def system_values(mode: str) -> dict[str, Any]:
-    """The system template's variables."""
+def system_values(mode: str, condition: Condition | None = None, rules: PlanRules | None = None) -> dict[str, Any]:
+    """The system template's variables (our modes' paragraphs follow `rules`; None: the paper's prompt)."""
     x0, y0, x1, y1 = coords.reachable_box()
+    point_first = rules is not None and rules.anchor == "point"
+    fields = '"action_type", "from" {"x", "y"}, "target_object_id", "rotation" and "to" {"x", "y"}' if point_first \
+        else '"action_type", "target_object_id", "rotation", "from" {"x", "y"} and "to" {"x", "y"}'
     return {"space_width": SPACE_WIDTH, "space_height": SPACE_HEIGHT, "reasoning_mode": mode,
-            "reach": {"x_min": x0, "y_min": y0, "x_max": x1, "y_max": y1}, "delimiter": DEFAULT_DELIMITER}
+            "reach": {"x_min": x0, "y_min": y0, "x_max": x1, "y_max": y1}, "delimiter": DEFAULT_DELIMITER,
+            "anchor": rules.anchor if rules else "none", "matching": rules.matching if rules else "none",
+            "primitive": rules.primitive if rules else "pick_and_place",
+            "moves_unnamed": bool(rules and rules.moves_unnamed), "action_fields": fields}
 
 
-def example_output(example: Example, mode: str, with_reasoning: bool) -> str:
-    """The example's answer exactly as a model would write it in `mode` (with or without reasoning)."""
-    return format_output(example.actions, example.reasoning if with_reasoning else None, mode)
+def example_output(example: Example, mode: str, with_reasoning: bool, condition: Condition | None = None) -> str:
+    """The example's answer exactly as a model would write it in `mode` (with or without reasoning), in the
+    condition's structure (with the example's matching table, "from" first when anchored point first)."""
+    matching = condition.matching if condition else "none"
+    return format_output(example.actions, example.reasoning if with_reasoning else None, mode,
+                         table=example.matching if matching != "none" else None, matching=matching,
+                         point_first=bool(condition and condition.anchor == "point"))
 
 
-def format_output(actions: Any, reasoning: Any, mode: str) -> str:
+def format_output(actions: Any, reasoning: Any, mode: str, *, table: dict[str, Any] | None = None,
+                  matching: str = "none", point_first: bool = False) -> str:
     """A plan as text in `mode`, with the separators the grammar enforces (", " and ": ", one line)."""
     separators = (", ", ": ")
     if mode == "field":
-        return json.dumps(plan_json(actions, reasoning), separators=separators, ensure_ascii=False)
+        body = plan_json(actions, reasoning, table=table, matching=matching, point_first=point_first)
+        return json.dumps(body, separators=separators, ensure_ascii=False)
     text = "".join(f"{i}. {step}\n" for i, step in enumerate(reasoning or (), start=1))
-    return text + DEFAULT_DELIMITER + json.dumps(plan_json(actions), separators=separators, ensure_ascii=False)
+    body = plan_json(actions, table=table, matching=matching, point_first=point_first)
+    return text + DEFAULT_DELIMITER + json.dumps(body, separators=separators, ensure_ascii=False)

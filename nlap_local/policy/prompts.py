@@ -22,6 +22,14 @@ PAPER_EXAMPLES = {
     "same_texture": "same_shape",
 }
 SAME_TASK = "same_task"
+# Our modes (not the paper's), added to a condition's name with "+": "cot+anchored+matching+sc5".
+ANCHORS = ("none", "id", "point")
+MATCHINGS = ("none", "first", "after")
+MODIFIERS = {"anchored": ("anchor", "id"), "anchored-id": ("anchor", "id"), "anchored-point": ("anchor", "point"),
+             "matching": ("matching", "first"), "matching-first": ("matching", "first"),
+             "matching-after": ("matching", "after")}
+SAMPLES_PREFIX = "sc"  # "sc5": self-consistency over 5 sampled answers
+MAX_SAMPLES = 16
 
 
 def prompts_dir() -> Path:
@@ -39,6 +47,15 @@ class Condition:
     reasoning_mode: str  # one of REASONING_MODES: the default; the planner may override it
     system_template: str
     user_template: str
+    anchor: str = "none"  # one of ANCHORS: free coordinates (the paper's) or anchored, id or point first
+    matching: str = "none"  # one of MATCHINGS: no table (the paper's), or the table before / after the reasoning
+    samples: int = 1  # self-consistency: sampled answers voted on (1: one answer, the paper's)
+    sample_temperature: float = 0.7  # the temperature of those samples (samples > 1 only)
+
+    @property
+    def ours(self) -> bool:
+        """Whether a mode of ours (not in the paper's protocol) is on."""
+        return self.anchor != "none" or self.matching != "none" or self.samples > 1
 
 
 @dataclass(frozen=True)
@@ -51,6 +68,7 @@ class Example:
     description: str
     actions: tuple[dict[str, Any], ...]
     reasoning: tuple[str, ...]
+    matching: dict[str, Any] | None = None  # which scene object each prompt picture shows (ground truth)
 
 
 def condition_names(root: Path | None = None) -> list[str]:
@@ -59,21 +77,49 @@ def condition_names(root: Path | None = None) -> list[str]:
 
 
 def load_condition(name: str, root: Path | None = None) -> Condition:
-    """Read prompts/conditions/<name>.toml; an unknown name suggests the closest."""
+    """Read prompts/conditions/<base>.toml and apply the name's "+" modifiers; unknown names suggest the closest."""
+    from dataclasses import replace
+
     root = root or prompts_dir()
-    path = root / "conditions" / f"{name}.toml"
+    base, *modifiers = name.split("+")
+    path = root / "conditions" / f"{base}.toml"
     if not path.is_file():
-        raise unknown_name("prompt condition", name, condition_names(root))
+        raise unknown_name("prompt condition", base, condition_names(root))
     data, text = load_toml(path)
     reader = TableReader(path, text, data)
-    reader.check_keys(["description", "example", "reasoning_mode", "system_template", "user_template"])
+    reader.check_keys(["description", "example", "reasoning_mode", "system_template", "user_template", "anchor",
+                       "matching", "samples", "sample_temperature"])
     condition = Condition(name, reader.get("description", str, required=True),
                           reader.get("example", str, required=True), reader.get("reasoning_mode", str, "field"),
-                          reader.get("system_template", str, "system"), reader.get("user_template", str, "episode"))
-    if condition.example not in EXAMPLE_KINDS:
-        raise reader.fail("example", f"must be one of {', '.join(EXAMPLE_KINDS)}")
-    if condition.reasoning_mode not in REASONING_MODES:
-        raise reader.fail("reasoning_mode", f"must be one of {', '.join(REASONING_MODES)}")
+                          reader.get("system_template", str, "system"), reader.get("user_template", str, "episode"),
+                          reader.get("anchor", str, "none"), reader.get("matching", str, "none"),
+                          reader.get("samples", int, 1), float(reader.get("sample_temperature", (int, float), 0.7)))
+    for key, allowed in (("example", EXAMPLE_KINDS), ("reasoning_mode", REASONING_MODES), ("anchor", ANCHORS),
+                         ("matching", MATCHINGS)):
+        if getattr(condition, key) not in allowed:
+            raise reader.fail(key, f"must be one of {', '.join(allowed)}")
+    if not 1 <= condition.samples <= MAX_SAMPLES:
+        raise reader.fail("samples", f"must be 1 .. {MAX_SAMPLES}")
+    if not 0 < condition.sample_temperature <= 2:
+        raise reader.fail("sample_temperature", "must be above 0 and at most 2")
+    changes: dict[str, Any] = {}
+    for modifier in modifiers:
+        if modifier in MODIFIERS:
+            key, value = MODIFIERS[modifier]
+            if key in changes and changes[key] != value:
+                raise ConfigError(f"Condition '{name}' sets {key} twice ('{modifier}').")
+            changes[key] = value
+        elif modifier.startswith(SAMPLES_PREFIX) and modifier[len(SAMPLES_PREFIX):].isdigit():
+            changes["samples"] = int(modifier[len(SAMPLES_PREFIX):])
+            if not 1 <= changes["samples"] <= MAX_SAMPLES:
+                raise ConfigError(f"Condition '{name}': '{modifier}' asks for {changes['samples']} samples; "
+                                  f"self-consistency takes 1 .. {MAX_SAMPLES}.")
+        else:
+            raise unknown_name("condition modifier", modifier, [*MODIFIERS, f"{SAMPLES_PREFIX}5"])
+    condition = replace(condition, **changes)
+    if condition.matching == "first" and condition.reasoning_mode == "prefix":
+        raise ConfigError(f"Condition '{name}': in reasoning mode 'prefix' the free text always comes first; "
+                          "use matching-after.")
     return condition
 
 
@@ -158,7 +204,7 @@ def load_example(task: str, root: Path | None = None) -> Example:
     if not steps:
         raise ConfigError(f"{reasoning_path}: the example of '{task}' has no reasoning steps ('- ' lines).")
     return Example(data["task"], data["level"], int(data["seed"]), data["description"],
-                   tuple(data["actions"]), steps)
+                   tuple(data["actions"]), steps, data.get("matching"))
 
 
 def prompt_hash(condition: str, task: str, example: str | None = None, reasoning_mode: str | None = None,
@@ -170,7 +216,8 @@ def prompt_hash(condition: str, task: str, example: str | None = None, reasoning
 
     root = root or prompts_dir()
     chosen = load_condition(condition, root)
-    parts = [(root / "conditions" / f"{condition}.toml").read_text(encoding="utf-8"),
+    base, _, modifiers = condition.partition("+")
+    parts = [(root / "conditions" / f"{base}.toml").read_text(encoding="utf-8") + modifiers,
              load_template(chosen.system_template, root).source, load_template(chosen.user_template, root).source,
              reasoning_mode or chosen.reasoning_mode]
     if chosen.example != "none":

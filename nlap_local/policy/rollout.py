@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Generator, Iterable, Iterator
+from collections.abc import Generator, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from nlap_local.policy.execute import Outcome, StepRecord, execute
-from nlap_local.policy.planner import Planner, PlannerConfig, PlanResult, reasoning_mode
+from nlap_local.policy.planner import Planner, PlannerConfig, PlanResult, episode_rules, reasoning_mode
+from nlap_local.policy.prompts import load_condition
 
 if TYPE_CHECKING:
     import numpy as np
@@ -29,13 +30,16 @@ class EpisodeRun:
     seconds: dict[str, float]
     oracle_success: bool | None = None  # perfect-text runs: whether the oracle itself succeeded
     frames: tuple[np.ndarray, ...] = field(default=(), repr=False)
+    modes: dict[str, Any] = field(default_factory=dict)  # our modes (Planner.modes_record)
+    constraint: dict[str, Any] = field(default_factory=dict)  # how it was enforced (Planner.constraint_record)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON transcript."""
         return {"task": self.task, "level": self.level, "seed": self.seed,
                 "prompt": {"system": self.result.prompt.system, "user": self.result.prompt.user},
                 "plan": self.result.to_dict(), "outcome": self.outcome.to_dict(),
-                "seconds": {k: round(v, 3) for k, v in self.seconds.items()}, "oracle_success": self.oracle_success}
+                "seconds": {k: round(v, 3) for k, v in self.seconds.items()}, "oracle_success": self.oracle_success,
+                "modes": self.modes, "constraint": self.constraint}
 
 
 @dataclass(frozen=True)
@@ -48,15 +52,16 @@ class EpisodeCell:
     describer: str = "ground_truth"
 
 
-# An episode as a generator: it yields (planner, request) once, takes the completion (or the backend's
-# exception) sent back, and returns the EpisodeRun. One driver runs it alone, another runs K together.
-EpisodeSteps = Generator[tuple[Planner, "GenerationRequest"], "Completion | BaseException", EpisodeRun]
+# An episode as a generator: it yields (planner, requests) once (one request, or N for self-consistency),
+# takes their completions (or the backend's exceptions) sent back in order, and returns the EpisodeRun.
+# One driver runs it alone, another runs K requests together.
+Answers = Sequence["Completion | BaseException"]
+EpisodeSteps = Generator[tuple[Planner, tuple["GenerationRequest", ...]], Answers, EpisodeRun]
 
 
 def episode_steps(cell: EpisodeCell, backend: Backend | None, config: PlannerConfig | None = None, *,
                   frames: bool = False, perfect: str = "oracle") -> EpisodeSteps:
     """Sample, build and describe the episode and render its prompt; yield the request; parse and execute."""
-    from nlap_local.backends.errors import HttpBackendError
     from nlap_local.perception import describe
     from nlap_local.policy.perfect import described_plan, oracle_plan, perfect_backend
     from nlap_local.tasks import get_task
@@ -77,16 +82,13 @@ def episode_steps(cell: EpisodeCell, backend: Backend | None, config: PlannerCon
             oracle_success = oracle.oracle_success
             if perfect == "described":
                 oracle = described_plan(oracle, description)
-            planner = Planner(perfect_backend(oracle, mode), config)
+            condition = load_condition((config or PlannerConfig()).condition)
+            rules = episode_rules(condition, mode, description, task.id, spec.step_budget)
+            planner = Planner(perfect_backend(oracle, mode, rules, description), config)
         prompt = planner.render(description, task.id, spec.step_budget)
         clock = time.perf_counter()
-        answer = yield planner, planner.request(prompt)
-        if isinstance(answer, HttpBackendError) and not answer.fatal:
-            result = planner.failed(prompt, answer, time.perf_counter() - clock)
-        elif isinstance(answer, BaseException):
-            raise answer
-        else:
-            result = planner.finish(prompt, answer)
+        answers = yield planner, planner.requests(prompt)
+        result = planner.finish_all(prompt, answers, time.perf_counter() - clock)
         seconds["plan"] = time.perf_counter() - clock
         shots = [_top(episode)] if frames else []
 
@@ -97,7 +99,7 @@ def episode_steps(cell: EpisodeCell, backend: Backend | None, config: PlannerCon
         outcome = execute(episode, result.plan, description.id_to_body, shoot if frames else None)
         seconds["execute"] = time.perf_counter() - clock
     return EpisodeRun(task.id, level, cell.seed, description.to_text(), result, outcome, seconds, oracle_success,
-                      tuple(shots))
+                      tuple(shots), planner.modes_record(), planner.constraint_record(prompt))
 
 
 def run_episode(task_id: str, level: str | None, seed: int, backend: Backend | None,
@@ -107,12 +109,15 @@ def run_episode(task_id: str, level: str | None, seed: int, backend: Backend | N
     (`perfect` "oracle"), or that plan rewritten with the described centres (`perfect` "described")."""
     steps = episode_steps(EpisodeCell(task_id, level, seed, describer), backend, config, frames=frames,
                           perfect=perfect)
-    planner, request = next(steps)
+    from nlap_local.backends.protocol import stream_completions
+
+    planner, requests = next(steps)
+    answers: dict[int, Completion | BaseException] = {}
     try:
-        answer: Completion | BaseException = planner.backend.generate(request)
+        answers.update(stream_completions(planner.backend, requests))
     except Exception as exc:  # the episode decides: a failed server request is its result, others raise
-        answer = exc
-    return _finish(steps, answer)
+        answers = {i: answers.get(i, exc) for i in range(len(requests))}
+    return _finish(steps, [answers[i] for i in range(len(requests))])
 
 
 def run_episodes(jobs: Iterable[tuple[EpisodeCell, PlannerConfig]], backend: Backend, *,
@@ -123,24 +128,34 @@ def run_episodes(jobs: Iterable[tuple[EpisodeCell, PlannerConfig]], backend: Bac
     from nlap_local.backends.protocol import stream_completions
 
     waiting: dict[int, EpisodeSteps] = {}
+    owner: list[tuple[int, int]] = []  # request number -> (episode index, sample number)
+    answers: dict[int, list[Completion | BaseException | None]] = {}
 
     def requests() -> Iterator[GenerationRequest]:
         for index, (cell, config) in enumerate(jobs):
             steps = episode_steps(cell, backend, config, frames=frames)
             waiting[index] = steps
-            yield next(steps)[1]
+            asked = next(steps)[1]
+            answers[index] = [None] * len(asked)
+            for k, request in enumerate(asked):
+                owner.append((index, k))
+                yield request
 
     try:
-        for index, answer in stream_completions(backend, requests()):
-            yield index, _finish(waiting.pop(index), answer)
+        for number, answer in stream_completions(backend, requests()):
+            index, k = owner[number]
+            answers[index][k] = answer
+            if all(a is not None for a in answers[index]):
+                got = answers.pop(index)
+                yield index, _finish(waiting.pop(index), [a for a in got if a is not None])
     finally:
         for steps in waiting.values():
             steps.close()  # an error or a stop: leave no PyBullet world open
 
 
-def _finish(steps: EpisodeSteps, answer: Completion | BaseException) -> EpisodeRun:
+def _finish(steps: EpisodeSteps, answers: Answers) -> EpisodeRun:
     try:
-        steps.send(answer)
+        steps.send(answers)
     except StopIteration as done:
         run: EpisodeRun = done.value
         return run

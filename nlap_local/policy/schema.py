@@ -11,6 +11,7 @@ from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
 ACTION_TYPES = ("pick_and_place", "sweep")
 ACTION_FIELDS = ("action_type", "target_object_id", "rotation", "from", "to")
 REASONING_FIELD = "reasoning"
+MATCHING_FIELD = "matching"  # our matching mode's table (policy.plan_rules)
 MAX_REASONING_STEPS = 8
 MAX_STEP_CHARS = 200
 
@@ -29,7 +30,8 @@ def _point(strict: bool) -> dict[str, Any]:
     return {"type": "object", "properties": {"x": x, "y": y}, "required": ["x", "y"], "additionalProperties": False}
 
 
-def _action(limits: PlanLimits | None) -> dict[str, Any]:
+def action_schema(limits: PlanLimits | None) -> dict[str, Any]:
+    """One action: strict (ids from the scene, integer points in range) with `limits`, structural without."""
     strict = limits is not None
     target: dict[str, Any] = {"type": "integer"}
     if limits is not None:
@@ -52,17 +54,27 @@ def plan_schema(limits: PlanLimits | None) -> dict[str, Any]:
     the planner parses with, so that a plan breaking a limit is classified (unknown id, out of bounds,
     too long) rather than just rejected.
     """
-    actions: dict[str, Any] = {"type": "array", "items": _action(limits), "minItems": 1}
+    actions: dict[str, Any] = {"type": "array", "items": action_schema(limits), "minItems": 1}
     if limits is not None:
         actions["maxItems"] = max(1, limits.step_budget)
     return {"type": "object", "properties": {"actions": actions}, "required": ["actions"],
             "additionalProperties": False}
 
 
-def plan_json(actions: Sequence[dict[str, Any]], reasoning: Sequence[str] | None = None) -> dict[str, Any]:
-    """A plan as the model writes it in mode "field": reasoning steps first (when given), then actions."""
+POINT_FIRST_FIELDS = ("action_type", "from", "target_object_id", "rotation", "to")
+
+
+def plan_json(actions: Sequence[dict[str, Any]], reasoning: Sequence[str] | None = None, *,
+              table: dict[str, Any] | None = None, matching: str = "none", point_first: bool = False) -> dict[str, Any]:
+    """A plan as the model writes it in mode "field": reasoning steps first (when given), then actions; in our
+    modes the matching table before ("first") or after ("after") the reasoning, and "from" before the id."""
     body: dict[str, Any] = {}
+    if table is not None and matching == "first":
+        body[MATCHING_FIELD] = table
     if reasoning is not None:
         body[REASONING_FIELD] = list(reasoning)
-    body["actions"] = [{k: a[k] for k in ACTION_FIELDS} for a in actions]
+    if table is not None and matching != "first":
+        body[MATCHING_FIELD] = table
+    order = POINT_FIRST_FIELDS if point_first else ACTION_FIELDS
+    body["actions"] = [{k: a[k] for k in order} for a in actions]
     return body

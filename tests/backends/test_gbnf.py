@@ -41,3 +41,22 @@ def test_plan_schema_converts() -> None:
 def test_what_it_cannot_express_raises(schema: dict[str, object], message: str) -> None:
     with pytest.raises(ConstraintError, match=message):
         schema_to_gbnf(schema)
+
+
+def test_prefix_items_come_first_then_items_within_the_bounds() -> None:
+    grammar = schema_to_gbnf({"type": "array", "prefixItems": [{"enum": [1]}, {"enum": [2]}], "items": {"enum": [3]},
+                              "minItems": 1, "maxItems": 4})
+    assert grammar.splitlines()[0] == 'root ::= "[" r0 ("," " " r1 ("," " " r2){0,2})? "]"'
+    closed = schema_to_gbnf({"type": "array", "prefixItems": [{"enum": [1]}], "items": False, "minItems": 1})
+    assert closed.splitlines()[0] == 'root ::= "[" r0 "]"'
+
+
+def test_the_first_stage_of_our_modes_converts_for_a_server() -> None:
+    from nlap_local.policy.plan_rules import PlanRules
+    from tests.policy.helpers import load_fixture
+
+    description, budget = load_fixture("visual_manipulation")
+    rules = PlanRules.for_episode(description, "visual_manipulation", "pick_and_place", budget, anchor="id",
+                                  matching="first", reasoning="field")
+    grammar = schema_to_gbnf(rules.constraint().schema)
+    assert '"\\"matching\\": "' in grammar and '"\\"dragged_obj_1\\": "' in grammar
