@@ -24,7 +24,7 @@ PERFECT_NAMES = (PERFECT, "perfect_text", "perfect")
 @click.option("--backend", default=None, help="Backend for the model (default: the catalog entry's first).")
 @click.option("--condition", default="cot", show_default=True,
               help="Prompt condition: cot, no_cot, zero_shot; add our modes with +: +anchored, +anchored-point, "
-              "+matching, +matching-after, +scN (e.g. cot+anchored+matching).")
+              "+matching, +matching-first, +scN (e.g. cot+anchored+matching).")
 @click.option("--example", default=None,
               help="Whose example to show: 'same_task' or a task id (default: the paper's table).")
 @click.option("--reasoning-mode", type=click.Choice(["field", "prefix"]), default=None,

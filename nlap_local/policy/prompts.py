@@ -22,11 +22,13 @@ PAPER_EXAMPLES = {
     "same_texture": "same_shape",
 }
 SAME_TASK = "same_task"
-# Our modes (not the paper's), added to a condition's name with "+": "cot+anchored+matching+sc5".
+# Our modes (not the paper's), added to a condition's name with "+": "cot+anchored+matching+sc5". The plain
+# names take the orders measured best with Qwen2.5-Coder-0.5B on development seeds 5-6 (configs/modes-dev.toml,
+# docs/planner.md): the id before its point, the table after the reasoning.
 ANCHORS = ("none", "id", "point")
 MATCHINGS = ("none", "first", "after")
 MODIFIERS = {"anchored": ("anchor", "id"), "anchored-id": ("anchor", "id"), "anchored-point": ("anchor", "point"),
-             "matching": ("matching", "first"), "matching-first": ("matching", "first"),
+             "matching": ("matching", "after"), "matching-first": ("matching", "first"),
              "matching-after": ("matching", "after")}
 SAMPLES_PREFIX = "sc"  # "sc5": self-consistency over 5 sampled answers
 MAX_SAMPLES = 16
@@ -119,7 +121,7 @@ def load_condition(name: str, root: Path | None = None) -> Condition:
     condition = replace(condition, **changes)
     if condition.matching == "first" and condition.reasoning_mode == "prefix":
         raise ConfigError(f"Condition '{name}': in reasoning mode 'prefix' the free text always comes first; "
-                          "use matching-after.")
+                          "use matching (the table after it).")
     return condition
 
 

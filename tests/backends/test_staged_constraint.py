@@ -72,7 +72,7 @@ def planner_request(condition: str, task: str = TASK) -> tuple[Planner, Any, Gen
 
 
 # greedy SmolLM2 finishes its plan under both (pinned: a cut-off answer would be no test of the rules)
-@pytest.mark.parametrize("condition", ["zero_shot+anchored+matching", "no_cot+anchored-point"])
+@pytest.mark.parametrize("condition", ["zero_shot+anchored+matching-first", "no_cot+anchored-point"])
 def test_real_decoding_keeps_the_rules(llama_backend: Any, condition: str) -> None:
     _planner, prompt, request = planner_request(condition)
     completion: Completion = llama_backend.generate(request)
@@ -91,7 +91,7 @@ def test_two_staged_episodes_decoded_together_each_keep_their_own_rules(default_
     from nlap_local.backends.llamacpp import LlamaCppBackend
     from nlap_local.backends.options import LocalOptions
 
-    asked = [planner_request("zero_shot+anchored+matching", task)[1:] for task in (TASK, "visual_manipulation")]
+    asked = [planner_request("zero_shot+anchored+matching-first", task)[1:] for task in (TASK, "visual_manipulation")]
     backend = LlamaCppBackend.from_entry(default_model, LocalOptions(sequences=2))
     try:
         done = dict(stream_completions(backend, [request for _, request in asked]))

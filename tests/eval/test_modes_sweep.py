@@ -44,7 +44,7 @@ def test_mode_records_say_which_modes_ran_and_how_the_rules_were_enforced(tmp_pa
     paper, ours, voted = (got[("rotate", c)] for c in CONDITIONS)
     assert paper["modes"] == {"anchor": "none", "matching": "none", "samples": 1}
     assert paper["constraint"] == {"enforced_by": "none", "rules": "none"}
-    assert ours["modes"] == {"anchor": "id", "matching": "first", "samples": 1}
+    assert ours["modes"] == {"anchor": "id", "matching": "after", "samples": 1}
     assert ours["constraint"]["rules"] == "checked after"  # a scripted backend enforces nothing
     assert voted["modes"]["samples"] == 3 and voted["vote"] == {"winner": 0, "votes": 0, "valid": 0, "samples": 3,
                                                                "distinct": 0}

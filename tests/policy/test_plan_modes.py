@@ -23,7 +23,7 @@ from nlap_local.tasks import TASK_IDS, get_task
 
 from .helpers import load_fixture
 
-MODES = ("zero_shot+anchored", "zero_shot+anchored-point", "zero_shot+matching", "zero_shot+matching-after",
+MODES = ("zero_shot+anchored", "zero_shot+anchored-point", "zero_shot+matching", "zero_shot+matching-first",
          "cot+anchored+matching")
 
 
@@ -130,7 +130,8 @@ def test_the_paper_conditions_are_untouched_and_our_modes_are_labelled() -> None
     assert paper.constraint.staging is None and ours.constraint.staging is not None
     assert "matching" not in paper.system and "not free numbers" not in paper.system
     assert "matching table" in ours.system and "not free numbers" in ours.system
-    assert '"matching": {"dragged_obj_1"' in ours.user  # the example's answer has the table first
+    answer_text = ours.user[ours.user.index("OUTPUT:"):]
+    assert answer_text.index('"reasoning"') < answer_text.index('"matching": {"dragged_obj_1"')  # table after it
     assert prompt_hash("cot", "visual_manipulation") != prompt_hash("cot+anchored", "visual_manipulation")
 
 
@@ -145,9 +146,9 @@ def test_condition_modifiers(tmp_path: Path) -> None:
     (tmp_path / "conditions").mkdir()
     (tmp_path / "conditions" / "free.toml").write_text(
         'description = "d"\nexample = "with_reasoning"\nreasoning_mode = "prefix"\n')
-    with pytest.raises(ConfigError, match="matching-after"):
-        load_condition("free+matching", tmp_path)  # free text cannot come after the table
-    assert load_condition("free+matching-after", tmp_path).matching == "after"
+    with pytest.raises(ConfigError, match="free text always comes first"):
+        load_condition("free+matching-first", tmp_path)  # free text cannot come after the table
+    assert load_condition("free+matching", tmp_path).matching == "after"
 
 
 # -- reading a plan while it is written
@@ -231,6 +232,6 @@ def test_the_perfect_text_in_a_mode_carries_the_true_table() -> None:
                       perfect="described")
     assert run.outcome.success and run.result.plan.matching is not None
     assert json.loads(run.result.completion.text)["matching"] == run.result.plan.matching
-    assert run.modes == {"anchor": "id", "matching": "first", "samples": 1}
+    assert run.modes == {"anchor": "id", "matching": "after", "samples": 1}
     assert run.constraint == {"enforced_by": "none", "rules": "checked after"}
     Draft202012Validator.check_schema(run.result.prompt.constraint.schema)
