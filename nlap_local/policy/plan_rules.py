@@ -85,17 +85,12 @@ class PlanRules:
                     anchor: str, matching: str, reasoning: str, prefix_chars: int = 1200) -> PlanRules:
         scene = description.environment.objects
         centres = tuple((o.id, o.position.x, o.position.y) for o in scene if o.position is not None)
-        pictures, places = [], set()
-        for image in description.prompt_images:
-            if image.name.startswith(DEMO_PREFIXES):
-                continue
-            if image.kind == "scene":
-                pictures.append(Picture(image.name, tuple(o.id for o in image.objects)))
-                places |= {(o.position.x, o.position.y) for o in image.objects if o.position is not None}
-            elif image.objects:
-                pictures.append(Picture(image.name))
+        pictures = table_pictures(description)
+        places = {(o.position.x, o.position.y) for image in description.prompt_images
+                  if image.kind == "scene" and any(p.name == image.name for p in pictures)
+                  for o in image.objects if o.position is not None}
         return cls(anchor, matching, reasoning, primitive, step_budget, description.scene_ids, centres,
-                   tuple(sorted(places)), tuple(pictures), task in MOVES_UNNAMED, task in PLACES_UNNAMED,
+                   tuple(sorted(places)), pictures, task in MOVES_UNNAMED, task in PLACES_UNNAMED,
                    prefix_chars=prefix_chars)
 
     @property
@@ -249,6 +244,19 @@ class PlanRules:
         return _one_of(branches)
 
 
+def table_pictures(description: EpisodeDescription) -> tuple[Picture, ...]:
+    """The prompt pictures the matching table keys, in prompt order (not demonstrations or definitions)."""
+    pictures = []
+    for image in description.prompt_images:
+        if image.name.startswith(DEMO_PREFIXES):
+            continue
+        if image.kind == "scene":
+            pictures.append(Picture(image.name, tuple(o.id for o in image.objects)))
+        elif image.objects:
+            pictures.append(Picture(image.name))
+    return tuple(pictures)
+
+
 @lru_cache(maxsize=512)
 def _stage(rules: PlanRules, written: str) -> OutputConstraint:
     table, done = json.loads(written)
@@ -306,8 +314,7 @@ def truth_table(description: EpisodeDescription) -> dict[str, Any]:
 
     images = {image.name: image for image in description.prompt_images}
     table: dict[str, Any] = {}
-    for picture in PlanRules.for_episode(description, "", "pick_and_place", 1, anchor="none", matching="first",
-                                         reasoning="field").pictures:
+    for picture in table_pictures(description):
         objects = images[picture.name].objects
         table[picture.name] = match(objects[0].id) if picture.ids is None else {str(o.id): match(o.id) for o in objects}
     return table
