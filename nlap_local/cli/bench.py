@@ -10,7 +10,9 @@ BENCHMARKS: dict[str, str] = {"sim": "nlap_local.cli.sim:bench_sim", "backends":
                               "fuzz": "nlap_local.cli.fuzz:bench_fuzz",
                               "episode": "nlap_local.cli.bench_episode:bench_episode",
                               "throughput": "nlap_local.cli.bench_throughput:bench_throughput",
-                              "reuse": "nlap_local.cli.bench_reuse:bench_reuse", "all": "nlap_local.cli.bench_all:bench_all"}
+                              "reuse": "nlap_local.cli.bench_reuse:bench_reuse",
+                              "viewer": "nlap_local.cli.bench_viewer:bench_viewer",
+                              "all": "nlap_local.cli.bench_all:bench_all"}
 
 
 @click.group(cls=LazyGroup, lazy_commands=BENCHMARKS)

@@ -163,18 +163,31 @@ def _print_tables(tables: Any) -> None:
 
 @click.command("report")
 @click.argument("run_dir", type=click.Path(file_okay=False, exists=True, path_type=Path))
-@click.option("--plots/--no-plots", default=True, show_default=True, help="PNG bar charts per task.")
-@click.option("--html/--no-html", default=True, show_default=True, help="report.html with every episode.")
+@click.option("--plots/--no-plots", default=True, show_default=True, help="Figures in plots/ (PNG and PDF).")
+@click.option("--html/--no-html", default=True, show_default=True, help="report.html: the viewer of every episode.")
+@click.option("--open", "open_page", is_flag=True, help="Open report.html in the default browser ($BROWSER) afterwards.")
 @json_option
-def report(run_dir: Path, plots: bool, html: bool, as_json: bool) -> None:
-    """Write RUN/report.md, results.csv, plots/*.png and report.html, and print the tables."""
+def report(run_dir: Path, plots: bool, html: bool, open_page: bool, as_json: bool) -> None:
+    """Write RUN/report.md, results.csv, plots/ (PNG + PDF figures) and report.html, and print the tables."""
+    if open_page and not html:
+        raise click.UsageError("--open needs the page: drop --no-html.")
     made = _report(run_dir, plots, html)
     if as_json:
         emit_json({"files": made["files"], "plots": made["plots"], "tables": [t.to_dict() for t in made["tables"]]})
-        return
-    _print_tables(made["tables"])
-    click.echo(f"\nReport: {made['files']['report']}  (also {made['files']['csv']}"
-               + (f", {made['files']['html']}" if "html" in made["files"] else "") + ")")
+    else:
+        _print_tables(made["tables"])
+        click.echo(f"\nReport: {made['files']['report']}  (also {made['files']['csv']}"
+                   + (f", {made['files']['html']}" if "html" in made["files"] else "") + ")")
+    if open_page:
+        _open_in_browser(Path(made["files"]["html"]))
+
+
+def _open_in_browser(page: Path) -> None:
+    import webbrowser
+
+    url = page.resolve().as_uri()
+    if not webbrowser.open(url):
+        click.echo(f"report: no browser found to open {url}; open it by hand (or set $BROWSER).", err=True)
 
 
 @click.command("compare")

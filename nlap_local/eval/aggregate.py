@@ -24,7 +24,7 @@ class Column:
     @property
     def label(self) -> str:
         # a condition with our modes is not the paper's protocol: every column says so
-        ours = " (ours)" if _is_ours(self.condition) else ""
+        ours = " (ours)" if is_ours(self.condition) else ""
         name = self.model if self.condition == NO_CONDITION else f"{self.model} {self.condition}{ours}"
         return name if self.describer == "ground_truth" else f"{name} [{self.describer}]"
 
@@ -115,7 +115,7 @@ def aggregate(records: Iterable[Mapping[str, Any]]) -> Results:
     return results
 
 
-def _is_ours(condition: str) -> bool:
+def is_ours(condition: str) -> bool:
     """Whether a condition turns on a mode of ours ("+" modifiers, or a condition file that sets one)."""
     if condition == NO_CONDITION:
         return False

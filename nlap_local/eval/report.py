@@ -1,4 +1,4 @@
-"""`nlap report RUN`: report.md (the paper's two tables beside ours, outputs and failures), results.csv, plots."""
+"""`nlap report RUN`: report.md (the paper's two tables beside ours, outputs and failures), results.csv, figures."""
 
 from __future__ import annotations
 
@@ -154,22 +154,25 @@ def header_lines(run_dir: Path, records: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def write_report(run_dir: Path, plots: bool = True, html: bool = True) -> dict[str, Any]:
-    """Write report.md, results.csv, plots/*.png (and report.html); returns the paths and the tables."""
+    """Write report.md, results.csv, the figures plots/<name>.png and .pdf (and report.html); returns the paths
+    (the figures' PNGs under "plots") and the tables."""
     results, records = load_results(run_dir)
     made = tables(results)
     files = {"report": run_dir / "report.md", "csv": write_csv(results, run_dir / "results.csv")}
     plot_paths: list[Path] = []
     if plots:
-        from nlap_local.eval.plots import task_plots
+        from nlap_local.eval.figures import write_figures
 
-        plot_paths = task_plots(results, run_dir / "plots")
+        plot_paths = write_figures(results, run_dir / "plots")
     parts = header_lines(run_dir, records) + [t.markdown() + "\n" for t in made]
     if plot_paths:
-        parts += ["## Success per task", ""] + [f"![{p.stem}](plots/{p.name})" for p in plot_paths] + [""]
+        parts += ["## Figures", ""]
+        for p in plot_paths:
+            parts += [f"![{p.stem}](plots/{p.name})", "", f"[{p.stem}.pdf](plots/{p.stem}.pdf)", ""]
     files["report"].write_text("\n".join(parts), encoding="utf-8")
     if html:
         from nlap_local.eval.html import write_html
 
-        files["html"] = write_html(run_dir, records, made)
+        files["html"] = write_html(run_dir, records, made, figures=plot_paths)
     return {"files": {k: str(v) for k, v in files.items()}, "plots": [str(p) for p in plot_paths],
             "tables": made}

@@ -91,19 +91,17 @@ def test_results_csv_holds_the_counts_and_wilson_bounds(run_dir: Path) -> None:
     assert len(rows) == 10  # 4 task-levels x 2 conditions, and the oracle on 2 tasks
 
 
-def test_report_files_plots_and_html(run_dir: Path) -> None:
-    made = write_report(run_dir)
+def test_report_files_and_figures(run_dir: Path) -> None:
+    made = write_report(run_dir, html=False)  # report.html has its own tests (test_html.py)
     text = (run_dir / "report.md").read_text(encoding="utf-8")
     assert "## Placement generalization (L1)" in text and "## Novel task generalization (L4)" in text
-    assert "| 3 | rotate | 67 [21-94] n=3 |" in text and "plots/rotate-L1.png" in text
-    plots = {Path(p).name for p in made["plots"]}
-    assert plots == {"visual_manipulation-L1.png", "rotate-L1.png", "follow_motion-L4.png", "twist-L4.png"}
-    from PIL import Image
-
-    with Image.open(run_dir / "plots" / "rotate-L1.png") as image:
-        assert image.format == "PNG" and image.size[0] >= 700
-    html = (run_dir / "report.html").read_text(encoding="utf-8")
-    assert html.count("<details><summary>") == 24 and "NLaP w/o CoT" in html  # one per record
+    assert "| 3 | rotate | 67 [21-94] n=3 |" in text and "## Figures" in text
+    assert "![success-L1](plots/success-L1.png)" in text and "[success-L1.pdf](plots/success-L1.pdf)" in text
+    plots = [Path(p).name for p in made["plots"]]
+    assert plots == ["success-L1.png", "success-L4.png", "success-other.png", "conditions.png", "failures.png",
+                     "speed.png"]
+    assert all(Path(p).with_suffix(".pdf").is_file() for p in made["plots"])
+    assert "html" not in made["files"] and not (run_dir / "report.html").exists()
 
 
 def test_compare_leaderboard_with_cot_gain(run_dir: Path) -> None:
