@@ -33,7 +33,7 @@ RUNTIME_RULES = frozenset({
 NOT_ALLOWED_PREFIX = "not_allowed:"
 
 # name -> (fewest positional arguments, most (None: any), keyword names accepted)
-_BUILTIN_ARITY: dict[str, tuple[int, int | None, frozenset[str]]] = {
+BUILTIN_ARITY: dict[str, tuple[int, int | None, frozenset[str]]] = {
     "len": (1, 1, frozenset()),
     "range": (1, 3, frozenset()),
     "min": (1, None, frozenset()),
@@ -50,7 +50,7 @@ _BUILTIN_ARITY: dict[str, tuple[int, int | None, frozenset[str]]] = {
     "str": (0, 1, frozenset()),
     "bool": (0, 1, frozenset()),
 }
-BUILTINS = frozenset(_BUILTIN_ARITY)
+BUILTINS = frozenset(BUILTIN_ARITY)
 
 _TRUSTED_DEPTH = 100  # how deep the API's own data may nest; a guard against cycles, not a policy
 _MESSAGE_CHARS = 300
@@ -534,7 +534,7 @@ class _Checker:
                     raise _Reject("syntax", f"keyword argument {kw.arg!r} repeated", line)
                 names.append(kw.arg)
         if func.id in BUILTINS:
-            fewest, most, keywords = _BUILTIN_ARITY[func.id]
+            fewest, most, keywords = BUILTIN_ARITY[func.id]
             count = len(node.args)
             if count < fewest or (most is not None and count > most) or not set(names) <= keywords:
                 raise _Reject("builtin_args", f"{func.id}() takes {_arity_text(fewest, most, keywords)}", line)

@@ -1,0 +1,7 @@
+item = match(images["dragged_obj"][0], scene)
+first = match(images["base_obj_1"][0], scene)
+second = match(images["base_obj_2"][0], scene)
+home = nearest(find(scene, shape=first.shape), item.center)
+pick_place(item.center, first.center)
+pick_place(first.center, second.center)
+pick_place(second.center, home.center)

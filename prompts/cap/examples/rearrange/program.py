@@ -1,0 +1,3 @@
+for goal in images["scene"]:
+    item = match(goal, scene)
+    pick_place(item.center, goal.center)
