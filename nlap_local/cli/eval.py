@@ -78,6 +78,9 @@ def _default_out(config: Any) -> Path:
 @click.option("--rerun-changed", is_flag=True,
               help="Run again the finished episodes whose settings (model file, backend, decoding, task version, "
                    "prompt files) changed since their record; without it such a resume is refused.")
+@click.option("--retry-errors", is_flag=True,
+              help="Run again the finished episodes whose model server failed them (reason backend_error: an "
+                   "outage, not a model result); their new records replace the old ones.")
 @click.option("--report/--no-report", "make_report", default=True, show_default=True,
               help="Write report.md, results.csv, plots and report.html at the end.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
@@ -88,7 +91,8 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
                  max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
                  sampling_seed: int | None, parallel: int | None, workers: int | None, transcripts: bool | None,
                  gifs: bool | None,
-                 out: Path | None, rerun_changed: bool, make_report: bool, quiet: bool, as_json: bool) -> None:
+                 out: Path | None, rerun_changed: bool, retry_errors: bool, make_report: bool, quiet: bool,
+                 as_json: bool) -> None:
     """Run a sweep: tasks x levels x episodes x models x conditions x describers, resumable.
 
     Every finished episode is appended to RUN/records.jsonl at once; Ctrl-C or a kill loses nothing, and
@@ -106,11 +110,13 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
              "gifs": gifs}
     config, run_dir = _config(config_path, resume, flags)
     run_dir = run_dir or out or _default_out(config)
-    result = run_sweep(config, run_dir, progress=not quiet, rerun_changed=rerun_changed)
+    result = run_sweep(config, run_dir, progress=not quiet, rerun_changed=rerun_changed, retry_errors=retry_errors)
     summary: dict[str, Any] = {"run": str(run_dir), "episodes": result.total, "ran": result.ran,
                                "skipped": result.skipped, "rerun_changed": result.rerun_changed,
+                               "retried": result.retried,
                                "seconds": round(result.seconds, 1)}
-    again = f" ({result.rerun_changed} of them again, their settings had changed)" if result.rerun_changed else ""
+    again = "".join(f" ({n} of them again, {why})" for n, why in ((result.rerun_changed, "their settings had changed"),
+                                                                (result.retried, "their model server had failed")) if n)
     click.echo(f"eval: {result.ran} episodes run{again}, {result.skipped} already done, {result.total} in the "
                f"sweep; {result.seconds / 60:.1f} min. Records: {run_dir / 'records.jsonl'}", err=True)
     summary.update(_costs(run_dir))

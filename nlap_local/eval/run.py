@@ -46,6 +46,7 @@ class SweepResult:
     seconds: float
     backend_failures: int = 0  # episodes of this invocation whose model server failed (reason backend_error)
     rerun_changed: int = 0  # finished cells run again because their settings had changed (--rerun-changed)
+    retried: int = 0  # finished cells run again because their model server had failed them (--retry-errors)
 
 
 def store_for(run_dir: Path) -> RecordStore:
@@ -122,12 +123,24 @@ def _refuse_changed(run_dir: Path, changed: list[tuple[Cell, list[str]]]) -> Set
 
 def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
               on_record: Callable[[Mapping[str, Any]], None] | None = None,
-              factory: Callable[[str], Backend] | None = None, rerun_changed: bool = False) -> SweepResult:
+              factory: Callable[[str], Backend] | None = None, rerun_changed: bool = False,
+              retry_errors: bool = False) -> SweepResult:
     """Run every cell of `config` that `run_dir` has no record of; records are appended as each finishes.
 
     A cell whose record was made with other settings (its fingerprint differs) stops the sweep before
-    anything runs, naming the changed settings; with `rerun_changed` those cells run again instead.
+    anything runs, naming the changed settings; with `rerun_changed` those cells run again instead. With
+    `retry_errors` the cells whose model server failed them (reason backend_error: an outage, not a model
+    result) run again too; the new record replaces the old. A second process on the same folder is refused.
     """
+    from nlap_local.eval.run_lock import run_folder_lock
+
+    with run_folder_lock(run_dir):
+        return _run_locked(config, run_dir, progress, on_record, factory, rerun_changed, retry_errors)
+
+
+def _run_locked(config: SweepConfig, run_dir: Path, progress: bool,
+                on_record: Callable[[Mapping[str, Any]], None] | None, factory: Callable[[str], Backend] | None,
+                rerun_changed: bool, retry_errors: bool) -> SweepResult:
     import time
 
     store = store_for(run_dir)
@@ -138,7 +151,10 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
     _write_config(run_dir, config)
     loaded = store.load()
     redo = {cell.key for cell, _ in changed}
-    done = {cell_key(r) for r in loaded.records} - redo
+    wanted = {cell.key for cell in cells(config)}
+    retry = {cell_key(r) for r in loaded.records if r.get("reason") == BACKEND_ERROR} & wanted if retry_errors \
+        else set()
+    done = {cell_key(r) for r in loaded.records} - redo - retry
     todo = [c for c in cells(config) if c.key not in done]
     if factory is None:  # a factory (tests) supplies its own backends, with no files to check
         _check_models(config, todo)
@@ -152,6 +168,8 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
             bar.note(f"eval: cut a torn last record ({loaded.torn_tail_bytes} bytes); that episode runs again")
         if tally.done:
             bar.note(f"eval: resuming {run_dir}: {tally.done} of {total} episodes already done")
+        if retry:
+            bar.note(f"eval: running again {len(retry)} episode(s) whose model server failed them (--retry-errors)")
         try:
             for record in _records(config, run_dir, todo, factory):
                 store.append(record)
@@ -165,7 +183,7 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
                 f"{store.path}.", hint="Run the same command again (or `nlap eval --resume "
                 f"{run_dir}`) to resume where it stopped.") from None
     return SweepResult(run_dir, total, total - len(todo), tally.finished, loaded.torn_tail_bytes,
-                       time.perf_counter() - clock, failures, len(redo))
+                       time.perf_counter() - clock, failures, len(redo), len(retry - redo))
 
 
 def _records(config: SweepConfig, run_dir: Path, todo: list[Cell],

@@ -83,3 +83,26 @@ def test_a_wrong_api_key_stops_the_sweep_with_a_hint(tmp_path: Path) -> None:
 
 def test_the_sweep_counts_the_reason_the_planner_writes() -> None:
     assert eval_run.BACKEND_ERROR == execute.BACKEND_ERROR
+
+
+def test_retry_errors_runs_the_outage_episodes_again_and_only_those(tmp_path: Path) -> None:
+    import socket
+
+    with socket.socket() as probe:  # a port nobody listens on: every episode fails in the backend
+        probe.bind(("127.0.0.1", 0))
+        dead = f"http://127.0.0.1:{probe.getsockname()[1]}/v1"
+    run = tmp_path / "run"
+    assert sweep(run, dead, 2).returncode == 0
+    assert [r["reason"] for r in RecordStore(run / "records.jsonl").load().records] == ["backend_error"] * 2
+    with fault_stub(['ok:{"actions": []}'] * 2) as stub:
+        plain = sweep(run, stub.base_url, 2)  # a resume without the flag: the outage records stand
+        assert plain.returncode == 0 and json.loads(plain.stdout)["ran"] == 0 and stub.seen == []
+        env = {**os.environ, "NLAP_OPENAI_BASE_URL": stub.base_url, "NLAP_OPENAI_API_KEY": KEY}
+        retried = subprocess.run([sys.executable, "-m", "nlap_local", "eval", "--resume", str(run), "--retry-errors",
+                                  "--json", "--no-report"], capture_output=True, text=True, env=env, timeout=180)
+    assert retried.returncode == 0, retried.stderr
+    summary = json.loads(retried.stdout)
+    assert summary["ran"] == summary["retried"] == 2 and len(stub.seen) == 2
+    assert "running again 2 episode(s) whose model server failed them" in retried.stderr
+    loaded = RecordStore(run / "records.jsonl").load()
+    assert [r["reason"] for r in loaded.records] == ["no_valid_plan"] * 2 and loaded.duplicates == 2

@@ -189,8 +189,9 @@ def why_not(script: str) -> str | None:
 
 def tmpfs_disk(tmp_path: Path, disk: Path) -> tuple[str, str, str]:
     """Shell commands that mount, fill and make room on the disk."""
-    # 8 KiB: sweep.json takes a page, so the records get one (three fit) and run out of space mid-sweep
-    return f"mount -t tmpfs -o size=8k tmpfs {disk}", "true", f"mount -o remount,size=1m {disk}"
+    # 12 KiB: sweep.json and .lock (the writer's pid) take a page each, so the records get one (three fit) and
+    # run out of space mid-sweep
+    return f"mount -t tmpfs -o size=12k tmpfs {disk}", "true", f"mount -o remount,size=1m {disk}"
 
 
 def ext4_loop_disk(tmp_path: Path, disk: Path) -> tuple[str, str, str]:
