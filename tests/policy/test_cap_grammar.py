@@ -35,7 +35,16 @@ from nlap_local.policy.cap.sandbox import (
     run_program,
 )
 from tests.backends.backend_helpers import require_module
-from tests.policy.test_cap_sandbox import CORPUS, PROGRAMS, TEXTS, make_api
+from tests.policy.test_cap_sandbox import (
+    BUILTINS_LIKE_PYTHON,
+    CORPUS,
+    DICTS_AND_KEYWORDS,
+    PROGRAMS,
+    RED_PICKS,
+    STATEMENTS_AND_EXPRESSIONS,
+    TEXTS,
+    make_api,
+)
 
 EOS = 256
 RUN_LIMITS = Limits(max_statements=2_000, max_iterations=1_000, wall_seconds=1.0)  # depth stays the default
@@ -339,68 +348,7 @@ def test_typical_programs_are_accepted_and_run(tabletop: Checker, name: str) -> 
 
 
 # The good programs of tests/policy/test_cap_sandbox.py's own tests, as written there.
-SANDBOX_GOOD = [
-    '''
-bowl = None
-for obj in objects:
-    if obj.shape == "bowl":
-        bowl = obj
-        break
-for obj in objects:
-    if obj.texture == "red" and obj is not bowl:
-        pick_place(obj.centre, bowl.centre, rotation=90)
-''',
-    '''
-offsets = {"block": (0, 30), "heart": (-15, 0)}
-done = 0
-for obj in objects:
-    if obj.shape in offsets:
-        dx, dy = offsets[obj.shape]
-        x, y = obj.centre
-        target = (x + dx * 2, y - dy / 3)
-        sweep(from_xy=obj.centre, to_xy=target)
-        done += 1
-emit(done, table["width"] // 4 - answer % 5, 2 ** 10, -7 // 2, 7.5 % 2)
-''',
-    '''
-emit(len(objects), len("abc"), len(table), len(range(2, 10, 3)))
-emit(list(range(5)), list(range(10, 0, -3)), list("ab"), list(table), list())
-emit(min(3, 1, 2), max([4, 9, 2]), min("bca"), max(objects[0].size))
-emit(abs(-3), abs(-2.5), round(2.675, 2), round(7.5), round(1234, -2), round(1.5))
-emit(sorted([3, 1, 2]), sorted(["b", "a"], reverse=True), sorted((2.5, 1)))
-emit(sum([1, 2, 3]), sum(range(101)), sum([0.5, 0.25], 1), sum([]))
-emit(enumerate(["a", "b"]), enumerate("xy", 1), zip([1, 2, 3], "ab"), zip(corners))
-emit(int("42"), int(3.9), int(-3.9), int(True), int("ff", 16), int(), float("1.5"), float(2), float())
-emit(str(12), str(1.5), str(None), str([1, "a", (2,), {"k": None}]), str(range(3)), str(), str(True))
-emit(bool(0), bool([]), bool("x"), bool(objects[0]), bool())
-''',
-    '''
-a, b = 1, 2
-a, b = b, a
-(c, d), e = [3, 4], 5
-counts = {}
-counts["red"] = 0
-for obj in objects:
-    if obj.texture != "red":
-        continue
-    counts["red"] += 1
-    if obj.id >= 3:
-        break
-grid = [[0, 0], [0, 0]]
-for i in range(2):
-    for j in range(2):
-        grid[i][j] = i * 2 + j
-grid[1][0] += 10
-s = "pick" + "-" + "place"
-emit(a, b, c, d, e, counts, grid)
-emit(s[0], s[-1], s[1:4], s[::-1], s[:100], corners[1:], corners[-1][0])
-emit(1 < a < 3, 1 < b < 3, "ick" in s, 7 in range(10), 7.0 in range(10), 7.5 in range(10), "red" in counts)
-emit(a if a > b else b, a and b, 0 or "x", not a, -a, +b, ~a, None is None, [1] == [1], (1, 2) < (1, 3))
-emit([1, 2] * 2, 3 * "ab", (1,) + (2,), [0] * -1, True + True, 2 ** -1, 5 / 2, 1 << 4, 255 >> 4, 6 & 3, 6 | 3, 6 ^ 3)
-_ = objects[0].tags if False else objects[3].tags
-emit(_["stack"], objects[3].corners[1][0], len(str(objects[0])))
-''',
-]
+SANDBOX_GOOD = [RED_PICKS, DICTS_AND_KEYWORDS, BUILTINS_LIKE_PYTHON, STATEMENTS_AND_EXPRESSIONS]
 
 
 def as_program_text(source: str | bytes) -> str:

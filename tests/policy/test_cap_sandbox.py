@@ -145,8 +145,8 @@ def warm_up() -> None:
 # ---------------------------------------------------------------------------------------------- good programs
 
 
-def test_picks_every_red_object_into_the_bowl() -> None:
-    source = """
+# The good programs of the tests below (test_cap_grammar.py checks that its grammar accepts them too).
+RED_PICKS = """
 bowl = None
 for obj in objects:
     if obj.shape == "bowl":
@@ -156,18 +156,7 @@ for obj in objects:
     if obj.texture == "red" and obj is not bowl:
         pick_place(obj.centre, bowl.centre, rotation=90)
 """
-    outcome = run_program(source, make_api())
-    assert (outcome.status, outcome.rule, outcome.line, outcome.message) == (OK, None, None, "")
-    assert outcome.calls == (
-        ApiCall("pick_place", ((250.0, 60.0), (100.0, 200.0)), {"rotation": 90}, 9, True),
-        ApiCall("pick_place", ((420.0, 240.0), (100.0, 200.0)), {"rotation": 90}, 9, True),
-    )
-    assert outcome.actions == outcome.calls
-    assert outcome.statements == 12 and outcome.iterations == 5
-
-
-def test_dicts_arithmetic_and_keywords() -> None:
-    source = """
+DICTS_AND_KEYWORDS = """
 offsets = {"block": (0, 30), "heart": (-15, 0)}
 done = 0
 for obj in objects:
@@ -179,16 +168,7 @@ for obj in objects:
         done += 1
 emit(done, table["width"] // 4 - answer % 5, 2 ** 10, -7 // 2, 7.5 % 2)
 """
-    outcome = run_program(source, make_api())
-    assert [call.name for call in outcome.calls] == ["sweep", "sweep", "sweep", "emit"]
-    assert outcome.calls[0] == ApiCall("sweep", (), {"from_xy": (300.0, 120.0), "to_xy": (300.0, 110.0)}, 9, True)
-    assert outcome.calls[1].kwargs == {"from_xy": (250.0, 60.0), "to_xy": (220.0, 60.0)}
-    assert outcome.calls[2].kwargs == {"from_xy": (420.0, 240.0), "to_xy": (420.0, 230.0)}
-    assert emitted(outcome) == [(3, 123, 1024, -4, 1.5)]
-
-
-def test_builtins_behave_like_python() -> None:
-    source = """
+BUILTINS_LIKE_PYTHON = """
 emit(len(objects), len("abc"), len(table), len(range(2, 10, 3)))
 emit(list(range(5)), list(range(10, 0, -3)), list("ab"), list(table), list())
 emit(min(3, 1, 2), max([4, 9, 2]), min("bca"), max(objects[0].size))
@@ -200,23 +180,7 @@ emit(int("42"), int(3.9), int(-3.9), int(True), int("ff", 16), int(), float("1.5
 emit(str(12), str(1.5), str(None), str([1, "a", (2,), {"k": None}]), str(range(3)), str(), str(True))
 emit(bool(0), bool([]), bool("x"), bool(objects[0]), bool())
 """
-    values = emitted(run_program(source, make_api()))
-    assert values == [
-        (4, 3, 2, 3),
-        ([0, 1, 2, 3, 4], [10, 7, 4, 1], ["a", "b"], ["width", "height"], []),
-        (1, 9, "a", 40.0),
-        (3, 2.5, round(2.675, 2), 8, 1200, 2),
-        ([1, 2, 3], ["b", "a"], [1, 2.5]),
-        (6, 5050, 1.75, 0),
-        ([(0, "a"), (1, "b")], [(1, "x"), (2, "y")], [(1, "a"), (2, "b")], [([0, 0],), ([500, 0],), ([500, 300],), ([0, 300],)]),
-        (42, 3, -3, 1, 255, 0, 1.5, 2.0, 0.0),
-        ("12", "1.5", "None", str([1, "a", (2,), {"k": None}]), "range(0, 3)", "", "True"),
-        (False, False, True, True, False),
-    ]
-
-
-def test_statements_and_expressions() -> None:
-    source = """
+STATEMENTS_AND_EXPRESSIONS = """
 a, b = 1, 2
 a, b = b, a
 (c, d), e = [3, 4], 5
@@ -242,6 +206,49 @@ emit([1, 2] * 2, 3 * "ab", (1,) + (2,), [0] * -1, True + True, 2 ** -1, 5 / 2, 1
 _ = objects[0].tags if False else objects[3].tags
 emit(_["stack"], objects[3].corners[1][0], len(str(objects[0])))
 """
+
+
+def test_picks_every_red_object_into_the_bowl() -> None:
+    source = RED_PICKS
+    outcome = run_program(source, make_api())
+    assert (outcome.status, outcome.rule, outcome.line, outcome.message) == (OK, None, None, "")
+    assert outcome.calls == (
+        ApiCall("pick_place", ((250.0, 60.0), (100.0, 200.0)), {"rotation": 90}, 9, True),
+        ApiCall("pick_place", ((420.0, 240.0), (100.0, 200.0)), {"rotation": 90}, 9, True),
+    )
+    assert outcome.actions == outcome.calls
+    assert outcome.statements == 12 and outcome.iterations == 5
+
+
+def test_dicts_arithmetic_and_keywords() -> None:
+    source = DICTS_AND_KEYWORDS
+    outcome = run_program(source, make_api())
+    assert [call.name for call in outcome.calls] == ["sweep", "sweep", "sweep", "emit"]
+    assert outcome.calls[0] == ApiCall("sweep", (), {"from_xy": (300.0, 120.0), "to_xy": (300.0, 110.0)}, 9, True)
+    assert outcome.calls[1].kwargs == {"from_xy": (250.0, 60.0), "to_xy": (220.0, 60.0)}
+    assert outcome.calls[2].kwargs == {"from_xy": (420.0, 240.0), "to_xy": (420.0, 230.0)}
+    assert emitted(outcome) == [(3, 123, 1024, -4, 1.5)]
+
+
+def test_builtins_behave_like_python() -> None:
+    source = BUILTINS_LIKE_PYTHON
+    values = emitted(run_program(source, make_api()))
+    assert values == [
+        (4, 3, 2, 3),
+        ([0, 1, 2, 3, 4], [10, 7, 4, 1], ["a", "b"], ["width", "height"], []),
+        (1, 9, "a", 40.0),
+        (3, 2.5, round(2.675, 2), 8, 1200, 2),
+        ([1, 2, 3], ["b", "a"], [1, 2.5]),
+        (6, 5050, 1.75, 0),
+        ([(0, "a"), (1, "b")], [(1, "x"), (2, "y")], [(1, "a"), (2, "b")], [([0, 0],), ([500, 0],), ([500, 300],), ([0, 300],)]),
+        (42, 3, -3, 1, 255, 0, 1.5, 2.0, 0.0),
+        ("12", "1.5", "None", str([1, "a", (2,), {"k": None}]), "range(0, 3)", "", "True"),
+        (False, False, True, True, False),
+    ]
+
+
+def test_statements_and_expressions() -> None:
+    source = STATEMENTS_AND_EXPRESSIONS
     values = emitted(run_program(source, make_api()))
     assert values == [
         (2, 1, 3, 4, 5, {"red": 2}, [[0, 1], [12, 3]]),
