@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from nlap_local.backends.decode_loop import StepResult, TextCollector, finish_completion
-from nlap_local.backends.errors import BackendError
+from nlap_local.backends.errors import BackendError, ContextWindowFull
 from nlap_local.backends.guidance import TokenMasker
 from nlap_local.backends.protocol import Completion, GenerationRequest, common_prefix_length
 
@@ -73,9 +73,10 @@ class MultiSequenceContext:
         self._batch = llama_cpp.llama_batch_init(n_batch, 0, 1)
         self._held: list[int] = []  # the tokens the hold sequence has, in order
 
-    def stream(self, jobs: Iterable[Job], backend: str, model: str) -> Iterator[tuple[int, Completion]]:
-        """(index in `jobs`, completion) for every job, in the order they finish. Jobs are drawn from the
-        iterable only when one can start, so a caller may build each one just in time."""
+    def stream(self, jobs: Iterable[Job], backend: str, model: str) -> Iterator[tuple[int, Completion | Exception]]:
+        """(index in `jobs`, completion) for every job, in the order they finish (ContextWindowFull for a job
+        too long for its slot). Jobs are drawn from the iterable only when one can start, so a caller may
+        build each one just in time."""
         from nlap_local.backends.sampling import TokenPicker
 
         source = enumerate(jobs)
@@ -89,10 +90,12 @@ class MultiSequenceContext:
                         break
                     index, (request, prompt, masker) = job
                     if len(prompt) + request.sampling.max_tokens > self.n_ctx_seq:
-                        raise BackendError(
+                        # this request's answer, not the stream's end: the other sequences go on
+                        yield index, ContextWindowFull(
                             f"The prompt ({len(prompt)} tokens) plus max_tokens ({request.sampling.max_tokens}) "
                             f"exceeds the context window ({self.n_ctx_seq}).",
                             hint="Load the backend with a larger n_ctx or lower max_tokens.")
+                        continue
                     seq = free.pop(0)
                     active.append(self._admit(index, seq, request, prompt, masker, TokenPicker(request.sampling)))
                 if not active:

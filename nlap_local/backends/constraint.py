@@ -1,4 +1,4 @@
-"""The backend-neutral output constraint: a JSON Schema, optionally after a free-text reasoning segment."""
+"""The backend-neutral output constraint: a JSON Schema (optionally after free reasoning) or a whole Lark grammar."""
 
 from __future__ import annotations
 
@@ -68,12 +68,22 @@ class OutputConstraint:
 
     Build it with `OutputConstraint.from_schema`; each backend compiles it its own way (llguidance for
     the local backends, a server dialect over HTTP), and every completion is validated against it again.
+    `OutputConstraint.from_lark` makes the other kind: the whole output is text in a Lark grammar (a
+    program), enforced by llguidance only; no server dialect carries it, and its reader judges the text.
     """
 
     schema_json: str
     reasoning: ReasoningPrefix | None = None
     name: str = "output"
     staging: Staging | None = None
+    grammar: str | None = None  # a whole-output Lark grammar (llguidance's dialect) instead of the schema
+
+    @classmethod
+    def from_lark(cls, grammar: str, *, name: str = "output") -> OutputConstraint:
+        """A constraint that the output is text in `grammar`, a Lark grammar with a `start` rule."""
+        if not grammar.strip():
+            raise ConstraintError(f"The grammar of the output constraint '{name}' is empty.")
+        return cls("{}", None, name, None, grammar)
 
     @classmethod
     def from_schema(cls, schema: Mapping[str, Any], *, reasoning: ReasoningPrefix | None = None,
@@ -98,6 +108,10 @@ class OutputConstraint:
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready form, for cache keys and records."""
+        if self.grammar is not None:  # the grammar can be large: its hash tells constraints apart
+            from nlap_local.core.hashing import sha256_text
+
+            return {"name": self.name, "grammar_sha256": sha256_text(self.grammar)}
         reasoning = None
         if self.reasoning:
             reasoning = {"delimiter": self.reasoning.delimiter, "max_chars": self.reasoning.max_chars}
@@ -116,7 +130,10 @@ class OutputConstraint:
                 **self.schema}
 
     def lark_grammar(self) -> str:
-        """The llguidance Lark grammar: `%json` alone, or a free segment ended by its `suffix`, then `%json`."""
+        """The llguidance Lark grammar: `%json` alone, or a free segment ended by its `suffix`, then `%json`
+        (or the constraint's own grammar)."""
+        if self.grammar is not None:
+            return self.grammar
         body = json.dumps(self.grammar_schema(), separators=(",", ":"), ensure_ascii=False)
         if self.reasoning is None:
             return f"start: plan\nplan: %json {body}\n"
@@ -126,7 +143,10 @@ class OutputConstraint:
                 f"plan: %json {body}\n")
 
     def parse(self, text: str) -> ParsedOutput:
-        """Split off the reasoning, decode the JSON and validate it; raises OutputValidationError."""
+        """Split off the reasoning, decode the JSON and validate it; raises OutputValidationError. Under a
+        grammar the value is the text itself (what it means is for its reader to judge)."""
+        if self.grammar is not None:
+            return ParsedOutput("", text)
         reasoning, body = "", text
         if self.reasoning is not None:
             cut = text.find(self.reasoning.delimiter)

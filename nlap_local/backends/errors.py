@@ -23,6 +23,11 @@ class BackendError(NlapError):
     """A backend that could not load its model or produce a completion."""
 
 
+class ContextWindowFull(BackendError):
+    """A request whose prompt plus max_tokens does not fit the loaded context window (a closed loop's growing
+    conversation ends its episode on it; elsewhere it is a setting to change)."""
+
+
 class HttpBackendError(BackendError):
     """An OpenAI-compatible server that failed; `kind` says how, so callers can classify it.
 

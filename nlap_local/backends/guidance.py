@@ -9,6 +9,8 @@ from nlap_local.backends.constraint import OutputConstraint
 from nlap_local.backends.errors import BackendError, ConstraintError
 from nlap_local.core.errors import MissingExtraError
 
+PROGRAM_STEP_MAX_ITEMS = 200_000  # llguidance's per-mask Earley item cap for whole-output grammars (default 50k)
+
 
 def require_llguidance(extra: str) -> Any:
     """The llguidance module, or the install hint for `extra`."""
@@ -20,8 +22,8 @@ def require_llguidance(extra: str) -> Any:
 
 
 def grammar_text(llg: Any, constraint: OutputConstraint) -> str:
-    """The llguidance grammar for `constraint` (JSON Schema alone, or Lark with a free reasoning segment)."""
-    if constraint.reasoning is None:
+    """The llguidance grammar for `constraint` (JSON Schema alone, or Lark: free reasoning, or its own grammar)."""
+    if constraint.reasoning is None and constraint.grammar is None:
         return str(llg.LLMatcher.grammar_from_json_schema(constraint.grammar_schema()))
     return str(llg.LLMatcher.grammar_from_lark(constraint.lark_grammar()))
 
@@ -29,11 +31,16 @@ def grammar_text(llg: Any, constraint: OutputConstraint) -> str:
 def compile_matcher(llg: Any, tokenizer: Any, constraint: OutputConstraint) -> Any:
     """A fresh llguidance matcher for `constraint`; a grammar llguidance refuses is a ConstraintError."""
     grammar = grammar_text(llg, constraint)
-    is_error, messages = llg.LLMatcher.validate_grammar_with_warnings(grammar, tokenizer)
+    limits = None
+    if constraint.grammar is not None:
+        # a program grammar's Earley rows can outgrow the default 50k items in a mask step (a 150k-token
+        # vocabulary); its errors would otherwise quote the whole 700 KB grammar
+        limits = llg.LLParserLimits(step_max_items=PROGRAM_STEP_MAX_ITEMS, verbose_errors=False)
+    is_error, messages = llg.LLMatcher.validate_grammar_with_warnings(grammar, tokenizer, limits=limits)
     if is_error:
         raise ConstraintError(f"The output constraint '{constraint.name}' cannot be compiled by llguidance: "
                               f"{messages[0] if messages else 'unknown error'}")
-    matcher = llg.LLMatcher(tokenizer, grammar, log_level=0)
+    matcher = llg.LLMatcher(tokenizer, grammar, log_level=0, limits=limits)
     if matcher.is_error():
         raise ConstraintError(f"The output constraint '{constraint.name}' cannot be compiled by llguidance: "
                               f"{matcher.get_error()}")

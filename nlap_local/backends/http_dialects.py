@@ -37,8 +37,9 @@ def constraint_mode(dialect: str) -> ConstraintMode:
 
 
 def constraint_fields(dialect: str, constraint: OutputConstraint | None) -> dict[str, Any]:
-    """The request-body fields that carry `constraint` in `dialect`; one it cannot express raises."""
-    if constraint is None or dialect == "none":
+    """The request-body fields that carry `constraint` in `dialect`; one it cannot express raises. A grammar
+    constraint (a program) is sent as nothing in every dialect: the caller records it as not enforced."""
+    if constraint is None or dialect == "none" or constraint.grammar is not None:
         return {}
     if constraint.reasoning is not None and dialect != "gbnf":
         raise ConstraintError(f"The '{dialect}' dialect cannot express free-text reasoning before the JSON.",

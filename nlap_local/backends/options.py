@@ -39,5 +39,5 @@ class LocalOptions:
         return self.n_threads or machine_threads()
 
     def context(self, catalog_context: int) -> int:
-        """Context window to allocate."""
-        return self.n_ctx or min(catalog_context, 4096)
+        """Context window to allocate: `n_ctx` (never past the model's own), else at most 4096."""
+        return min(self.n_ctx, catalog_context) if self.n_ctx else min(catalog_context, 4096)

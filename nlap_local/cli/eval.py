@@ -57,7 +57,8 @@ def _default_out(config: Any) -> Path:
               help="Catalog model id, or a baseline: oracle, random, perfect-text. Repeatable.")
 @click.option("--condition", "conditions", multiple=True,
               help="Prompt condition: cot, no_cot, zero_shot; add our modes with +: +anchored, +anchored-point, "
-              "+matching, +matching-first, +scN (e.g. cot+anchored+matching). Repeatable.")
+              "+matching, +matching-first, +scN, +closed (e.g. cot+anchored+matching); cap-cot, cap-no_cot: code as policies "
+              "(ours). Repeatable.")
 @click.option("--describer", "describers", multiple=True, help="Describer: ground_truth, noisy.")
 @click.option("--backend", default=None, help="Backend for the models (default: each catalog entry's first).")
 @click.option("--max-tokens", type=click.IntRange(1, 32768), default=None,

@@ -55,7 +55,7 @@ PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e
 GREYS = ("#7f7f7f", "#4d4d4d", "#b3b3b3", "#333333")
 SUCCESS_COLOUR = "#2ca02c"
 # one colour per failure reason, the same in every run: the planner's taxonomy in the order a plan meets it
-REASON_COLOURS = ("#d62728", "#9467bd", "#8c564b", "#ff7f0e", "#1f77b4", "#e377c2", "#bcbd22", "#17becf")
+REASON_COLOURS = ("#d62728", "#ffbb78", "#c49c94", "#9467bd", "#8c564b", "#ff7f0e", "#1f77b4", "#e377c2", "#bcbd22", "#17becf")
 PAPER_NLAP, PAPER_NO_COT = "paper GPT-3.5 NLaP", "paper GPT-3.5 NLaP w/o CoT"
 PAPER_STYLE = {PAPER_NLAP: {"facecolor": "#f0f0f0", "edgecolor": "#555555", "hatch": "////"},
                PAPER_NO_COT: {"facecolor": "#ffffff", "edgecolor": "#999999", "hatch": "...."}}

@@ -49,6 +49,10 @@ def episode_detail(run_dir: Path, index: int, record: dict[str, Any]) -> dict[st
         detail["reasoning"] = plan.get("reasoning")
         detail["vote"] = plan.get("vote")
         detail["sample_texts"] = plan.get("sample_texts")
+        detail["program"] = plan.get("program")  # code as policies: how the sandbox's run ended
+        detail["rounds"] = [{"message": r.get("message"), "raw_output": (r.get("plan") or {}).get("raw_text"),
+                             "done": r.get("done"), "issues": (r.get("step") or {}).get("issues")}
+                            for r in document.get("rounds") or []] or None  # the closed loop's rounds
         detail["transcript"] = str(transcript)
         gif = path.with_suffix(".gif")
         if gif.is_file():

@@ -49,7 +49,7 @@ def sweep_prompts(config: SweepConfig, model: str, tokenize: Callable[[Any], lis
     from nlap_local.backends.protocol import GenerationRequest
     from nlap_local.eval.decoding import merge
     from nlap_local.perception import describe
-    from nlap_local.policy.planner import Planner, PlannerConfig
+    from nlap_local.policy.planner import PlannerConfig, make_planner
     from nlap_local.tasks import get_task
 
     chosen = [c for c in order(replace(config, models=(model,))) if c.model == model]
@@ -61,7 +61,7 @@ def sweep_prompts(config: SweepConfig, model: str, tokenize: Callable[[Any], lis
         spec = task.sample(cell.seed, cell.level)
         with task.build(spec) as episode:
             description = describe(episode, cell.describer)
-        planner = Planner(_NoBackend(), PlannerConfig(cell.condition, sampling=merge(model, config.decoding)))
+        planner = make_planner(_NoBackend(), PlannerConfig(cell.condition, sampling=merge(model, config.decoding)))
         prompt = planner.render(description, task.id, spec.step_budget)
         out.append(tokenize(GenerationRequest(prompt.messages(), prompt.constraint, planner.config.sampling)))
     return out

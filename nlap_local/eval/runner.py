@@ -168,8 +168,12 @@ class PlannerCells:
             self.close()
             from nlap_local.backends.factory import load_backend
             from nlap_local.backends.options import LocalOptions
+            from nlap_local.policy import closed_loop
+            from nlap_local.policy.prompts import load_condition
 
-            options = LocalOptions(sequences=self.config.parallel)
+            # a closed loop's conversation grows by an answer and a table per round: give it room
+            closed = any(load_condition(c).loop == "closed" for c in self.config.conditions if c != NO_CONDITION)
+            options = LocalOptions(sequences=self.config.parallel, n_ctx=closed_loop.CONTEXT if closed else None)
             self._backend = (self.factory(cell.model) if self.factory
                              else load_backend(cell.model, self.config.backend, options=options))
             self._model = cell.model
@@ -213,7 +217,8 @@ def record_from_run(cell: Cell, run: EpisodeRun, total: float, sha256: str, sett
             "reason": outcome.reason, "detail": outcome.detail, "steps": len(outcome.steps),
             "prompt_tokens": completion.prompt_tokens, "completion_tokens": completion.completion_tokens,
             "prompt_tokens_reused": completion.prompt_tokens_reused, "finish_reason": completion.finish_reason,
-            "oracle_success": run.oracle_success, "seconds": seconds, "finished_at": _now()}
+            "llm_calls": run.llm_calls, "oracle_success": run.oracle_success, "seconds": seconds,
+            "finished_at": _now()}
 
 
 def with_parallel(record: dict[str, Any], parallel: int) -> dict[str, Any]:

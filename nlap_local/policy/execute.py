@@ -19,6 +19,8 @@ if TYPE_CHECKING:
 
 # The fixed failure taxonomy, in the order a plan meets them.
 NO_VALID_PLAN = "no_valid_plan"
+PROGRAM_REJECTED = "program_rejected"  # code as policies: the sandbox refused the program before running it
+PROGRAM_ERROR = "program_error"  # code as policies: the program failed while running (or hit a limit)
 UNKNOWN_TARGET = "unknown_target_id"
 OUT_OF_BOUNDS = "out_of_bounds"
 NOTHING_PICKED = "nothing_picked"
@@ -26,7 +28,7 @@ WRONG_OBJECT = "wrong_object_moved"
 BUDGET_EXHAUSTED = "step_budget_exhausted"
 TASK_CHECK_FAILED = "task_check_failed"
 BACKEND_ERROR = "backend_error"  # the model's server failed this episode (after retries); not the model's fault
-REASONS = (NO_VALID_PLAN, UNKNOWN_TARGET, OUT_OF_BOUNDS, NOTHING_PICKED, WRONG_OBJECT, BUDGET_EXHAUSTED,
+REASONS = (NO_VALID_PLAN, PROGRAM_REJECTED, PROGRAM_ERROR, UNKNOWN_TARGET, OUT_OF_BOUNDS, NOTHING_PICKED, WRONG_OBJECT, BUDGET_EXHAUSTED,
            TASK_CHECK_FAILED, BACKEND_ERROR)
 MOVED = 0.005  # an object displaced by more than 5 mm ...
 TURNED = 0.05  # ... or turned by more than about 3 degrees was moved by the action
@@ -93,20 +95,21 @@ def execute(episode: Episode, plan: ParsedPlan, id_to_body: Mapping[int, int],
             on_step: Callable[[StepRecord], None] | None = None) -> Outcome:
     """Step the plan's actions in order until success, failure or the step budget; then judge."""
     if not plan.valid:
-        return Outcome(False, BACKEND_ERROR if plan.backend_failed else NO_VALID_PLAN,
+        return Outcome(False, BACKEND_ERROR if plan.backend_failed else plan.failure or NO_VALID_PLAN,
                        plan.error or "the plan has no actions")
     records: list[StepRecord] = []
     for index, planned in enumerate(plan.actions):
         if episode.result.done:
             break
-        record = _step(episode, index, planned, id_to_body)
+        record = run_step(episode, index, planned, id_to_body)
         records.append(record)
         if on_step:
             on_step(record)
     return judge(episode, plan, records)
 
 
-def _step(episode: Episode, index: int, planned: PlannedAction, id_to_body: Mapping[int, int]) -> StepRecord:
+def run_step(episode: Episode, index: int, planned: PlannedAction, id_to_body: Mapping[int, int]) -> StepRecord:
+    """Run one planned action (the plan's `index`-th) and record what it did and which issues it met."""
     from nlap_local.sim.effectors import probe
 
     action, clipped = to_action(planned)

@@ -51,17 +51,24 @@ class ParsedPlan:
     error: str | None = None  # set when the text holds no valid plan
     backend_failed: bool = False  # no text at all: the backend failed (a server down, a timeout)
     matching: dict[str, Any] | None = None  # our matching mode: which scene object each picture shows
+    failure: str | None = None  # the taxonomy reason for no plan, when it is more specific than no_valid_plan
 
     @property
     def valid(self) -> bool:
         return self.error is None and bool(self.actions)
 
+    @property
+    def done(self) -> bool:
+        """A well-formed plan with no actions: in a closed loop's later rounds, "the task is done"."""
+        return self.error is None and not self.actions and not self.backend_failed
 
-def parse_plan(text: str, prefix: ReasoningPrefix | None) -> ParsedPlan:
+
+def parse_plan(text: str, prefix: ReasoningPrefix | None, *, allow_empty: bool = False) -> ParsedPlan:
     """Read a plan with the structural schema (no id, range or length limits: those are judged later).
 
     Mode "field" (`prefix` None): one JSON object whose "reasoning" list comes first. Mode "prefix": free
-    reasoning text, the delimiter, then the JSON object.
+    reasoning text, the delimiter, then the JSON object. With `allow_empty` an empty action list is a plan
+    (`ParsedPlan.done`: the closed loop's "the task is done"), not an error.
     """
     reasoning: tuple[str, ...] = ()
     body = text
@@ -87,7 +94,7 @@ def parse_plan(text: str, prefix: ReasoningPrefix | None) -> ParsedPlan:
     table = value.pop(MATCHING_FIELD, None) if isinstance(value, dict) else None
     if table is not None and not isinstance(table, dict):
         return ParsedPlan(reasoning, (), f"the {MATCHING_FIELD} table is not an object")
-    problem = _schema_problem(value)
+    problem = _schema_problem(value, allow_empty)
     if problem:
         return ParsedPlan(reasoning, (), problem, matching=table)
     return ParsedPlan(reasoning, tuple(action_from_dict(a) for a in value["actions"]), matching=table)
@@ -131,11 +138,14 @@ def _depth_exceeds(value: Any, limit: int) -> bool:
     return False
 
 
-def _schema_problem(value: Any) -> str | None:
+def _schema_problem(value: Any, allow_empty: bool = False) -> str | None:
     from jsonschema import Draft202012Validator
     from jsonschema.exceptions import best_match
 
-    error = best_match(Draft202012Validator(plan_schema(None)).iter_errors(value))
+    schema = plan_schema(None)
+    if allow_empty:
+        schema["properties"]["actions"]["minItems"] = 0
+    error = best_match(Draft202012Validator(schema).iter_errors(value))
     if error is None:
         return None
     where = "/".join(str(p) for p in error.absolute_path) or "the top"

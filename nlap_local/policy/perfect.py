@@ -12,6 +12,7 @@ from nlap_local.policy.planner import format_output
 from nlap_local.tasks.spec import SWEEP, Action
 
 if TYPE_CHECKING:
+    from nlap_local.backends.protocol import GenerationRequest
     from nlap_local.backends.scripted import ScriptedBackend
     from nlap_local.perception.description import EpisodeDescription
     from nlap_local.policy.plan_rules import PlanRules
@@ -154,6 +155,44 @@ def perfect_text(plan: OraclePlan, mode: str, rules: PlanRules | None = None,
     table = truth_table(description) if rules.matching != "none" else None
     return format_output(anchored_plan(plan.actions, rules, table), PERFECT_REASONING, mode, table=table,
                          matching=rules.matching, point_first=rules.anchor == "point")
+
+
+def perfect_program(plan: OraclePlan) -> str:
+    """The perfect text of code as policies: the oracle's plan as one literal call per action, after the
+    same one-line reasoning as a comment."""
+    from nlap_local.policy.cap.api import oracle_program
+    from nlap_local.policy.cap.planner import program_text
+
+    return program_text(oracle_program(plan.actions), PERFECT_REASONING)
+
+
+def perfect_program_backend(plan: OraclePlan) -> ScriptedBackend:
+    """A scripted backend whose one reply is `perfect_program(plan)`."""
+    from nlap_local.backends.scripted import ScriptedBackend
+
+    return ScriptedBackend([perfect_program(plan)], model_id=PERFECT_MODEL, cycle=True)
+
+
+def perfect_rounds_backend(plan: OraclePlan, mode: str, description: EpisodeDescription) -> ScriptedBackend:
+    """The perfect text of a closed loop: in round r (r answers already in the conversation) the oracle's
+    actions from the r-th on, an empty plan once they are all done. With our modes it follows each round's
+    rules (the request's staging: where objects are now) and the truth's table."""
+    from nlap_local.backends.scripted import ScriptedBackend
+    from nlap_local.policy.plan_rules import PlanRules, anchored_plan, truth_table
+
+    table = truth_table(description)
+
+    def reply(request: GenerationRequest) -> str:
+        done = sum(m.role == "assistant" for m in request.messages)
+        rest = plan.actions[done:]
+        rules = request.constraint.staging if request.constraint is not None else None
+        if not isinstance(rules, PlanRules):
+            return format_output(rest, PERFECT_REASONING, mode)
+        chosen = table if rules.matching != "none" else None
+        return format_output(anchored_plan(rest, rules, chosen) if rest else (), PERFECT_REASONING, mode,
+                             table=chosen, matching=rules.matching, point_first=rules.anchor == "point")
+
+    return ScriptedBackend(reply, model_id=PERFECT_MODEL)
 
 
 def perfect_backend(plan: OraclePlan, mode: str, rules: PlanRules | None = None,

@@ -79,10 +79,17 @@ class PlanRules:
     places_unnamed: bool = False
     delimiter: str = DEFAULT_DELIMITER
     prefix_chars: int = 1200
+    min_actions: int = 1  # 0: an empty plan says the task is done (closed loop's later rounds)
+    # The closed loop's later rounds: positions earlier rounds' tables showed (each a destination, as a
+    # position the input gives), and (id, x, y) where the actions that ran put objects (a pick may start there)
+    seen: tuple[Point, ...] = ()
+    put: tuple[tuple[int, int, int], ...] = ()
 
     @classmethod
     def for_episode(cls, description: EpisodeDescription, task: str, primitive: str, step_budget: int, *,
-                    anchor: str, matching: str, reasoning: str, prefix_chars: int = 1200) -> PlanRules:
+                    anchor: str, matching: str, reasoning: str, prefix_chars: int = 1200,
+                    min_actions: int = 1, seen: tuple[Point, ...] = (),
+                    put: tuple[tuple[int, int, int], ...] = ()) -> PlanRules:
         scene = description.environment.objects
         centres = tuple((o.id, o.position.x, o.position.y) for o in scene if o.position is not None)
         pictures = table_pictures(description)
@@ -91,7 +98,7 @@ class PlanRules:
                   for o in image.objects if o.position is not None}
         return cls(anchor, matching, reasoning, primitive, step_budget, description.scene_ids, centres,
                    tuple(sorted(places)), pictures, task in MOVES_UNNAMED, task in PLACES_UNNAMED,
-                   prefix_chars=prefix_chars)
+                   prefix_chars=prefix_chars, min_actions=min_actions, seen=seen, put=put)
 
     @property
     def active(self) -> bool:
@@ -166,7 +173,7 @@ class PlanRules:
         # rules depend on this one, and the grammar is tightened again when it is written).
         loose = action_schema(PlanLimits(self.scene_ids, self.step_budget))
         properties["actions"] = {"type": "array", "prefixItems": [*(_pin(a) for a in done), self._action_item(table, done)],
-                                 "items": loose, "minItems": 1, "maxItems": max(1, self.step_budget)}
+                                 "items": loose, "minItems": self.min_actions, "maxItems": max(1, self.step_budget)}
         return {"type": "object", "properties": properties, "required": list(properties),
                 "additionalProperties": False}
 
@@ -186,8 +193,10 @@ class PlanRules:
                 "additionalProperties": False}
 
     def positions(self, done: tuple[dict[str, Any], ...]) -> dict[int, Point]:
-        """Where each scene object is after the actions `done`, as the plan itself says."""
+        """Where each scene object is after the actions `done`, as the plan itself says (in a closed loop's
+        later round, also where the earlier rounds' actions put it)."""
         where = {i: (x, y) for i, x, y in self.centres}
+        where.update({i: (x, y) for i, x, y in self.put if i in where})
         for action in done:
             target, to = action.get("target_object_id"), action.get("to")
             if action.get("action_type") == "pick_and_place" and isinstance(target, int) and isinstance(to, dict):
@@ -206,7 +215,7 @@ class PlanRules:
         originals = {i: (x, y) for i, x, y in self.centres}
         blocking = self.in_the_way(where)
         if table is None:
-            everywhere = sorted(set(originals.values()) | set(self.places) | set(where.values()))
+            everywhere = sorted(set(originals.values()) | set(self.places) | set(where.values()) | set(self.seen))
             return list(self.scene_ids), {i: None if i in blocking else everywhere for i in self.scene_ids}
         bases: set[int] = set()
         moved: set[int] = set()
@@ -219,7 +228,7 @@ class PlanRules:
         targets = moved | ((set(self.scene_ids) - bases) if self.moves_unnamed else set())
         targets = (targets or (set(self.scene_ids) - bases) or set(self.scene_ids)) | (blocking - bases)
         named = where.values() if self.places_unnamed else (where[b] for b in bases if b in where)
-        common = set(named) | set(self.places)
+        common = set(named) | set(self.places) | set(self.seen)
         ends: dict[int, list[Point] | None] = {
             i: None if i in blocking and i not in moved else
             sorted(common | {p for p in (originals.get(i), where.get(i)) if p is not None}) for i in targets}
@@ -228,6 +237,10 @@ class PlanRules:
     def _action_item(self, table: dict[str, Any] | None, done: tuple[dict[str, Any], ...]) -> dict[str, Any]:
         """The schema of the next action."""
         where = self.positions(done)
+        # closed loop: an object an earlier round put down may also be picked where the table shows it now
+        shown = {i: (x, y) for i, x, y in self.centres} if self.put else {}
+        for action in done:
+            shown.pop(action.get("target_object_id"), None)  # type: ignore[arg-type]
         targets, ends = self.allowed(table, where)
         types = (self.primitive,) if self.matching != "none" else ACTION_TYPES
         branches: list[dict[str, Any]] = []
@@ -237,7 +250,8 @@ class PlanRules:
             for target in targets if self.anchor != "none" else ():
                 end = ends[target]
                 to = _one_of([_at(p) for p in end]) if end else _free()
-                start = _at(where[target]) if target in where else _free()
+                starts = [where[target], *([shown[target]] if target in shown else [])] if target in where else []
+                start = _one_of([_at(p) for p in dict.fromkeys(starts)]) if starts else _free()
                 branches.append(_action("pick_and_place", {"enum": [target]}, start, to, point_first=self.anchor == "point"))
         if "sweep" in types:
             branches.append(_action("sweep", {"enum": targets}, _free(), _free()))

@@ -63,9 +63,10 @@ class RenderedPrompt:
     constraint: OutputConstraint
     example_task: str | None
     template_hash: str
+    history: tuple[Message, ...] = ()  # closed loop: the answers and feedback since `user`, last a user message
 
     def messages(self) -> tuple[Message, ...]:
-        return (Message("system", self.system), Message("user", self.user))
+        return (Message("system", self.system), Message("user", self.user), *self.history)
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,7 @@ class PlanResult:
     plan: ParsedPlan
     vote: Vote | None = None  # self-consistency: how the plan was chosen (the completion sums all samples)
     sample_texts: tuple[str, ...] = ()
+    program: dict[str, Any] | None = None  # code as policies: how the sandbox's run of the program ended
 
     def to_dict(self) -> dict[str, Any]:
         c = self.completion
@@ -88,6 +90,7 @@ class PlanResult:
                 "error": self.plan.error, "reasoning": list(self.plan.reasoning),
                 "actions": [a.to_dict() for a in self.plan.actions],
                 **({"matching": self.plan.matching} if self.plan.matching is not None else {}),
+                **({"program": self.program} if self.program is not None else {}),
                 **({"rules": c.validation_error} if c.validation_kind == "rules" else {})}
 
 
@@ -100,15 +103,23 @@ class Planner:
         self.condition: Condition = load_condition(self.config.condition)
         self.mode = reasoning_mode(self.config)
 
-    def rules(self, description: EpisodeDescription, task: str, step_budget: int) -> PlanRules | None:
-        """Our modes' rules for this episode (None: the paper's free coordinates)."""
-        return episode_rules(self.condition, self.mode, description, task, step_budget)
+    def rules(self, description: EpisodeDescription, task: str, step_budget: int, min_actions: int = 1,
+              history: Sequence[Any] = ()) -> PlanRules | None:
+        """Our modes' rules for this episode (None: the paper's free coordinates); `history`: a closed loop's
+        earlier rounds (policy.closed_loop.Round)."""
+        return episode_rules(self.condition, self.mode, description, task, step_budget, min_actions, history)
+
+    def constraint(self, description: EpisodeDescription, task: str, step_budget: int, min_actions: int = 1,
+                   history: Sequence[Any] = ()) -> OutputConstraint:
+        """The per-episode constraint: our modes' rules, else the paper's strict schema."""
+        rules = self.rules(description, task, step_budget, min_actions, history)
+        return rules.constraint() if rules else make_constraint(
+            PlanLimits(description.scene_ids, step_budget, min_actions), self.mode)
 
     def render(self, description: EpisodeDescription, task: str, step_budget: int) -> RenderedPrompt:
         """The system and user messages and the per-episode constraint."""
         rules = self.rules(description, task, step_budget)
-        constraint = rules.constraint() if rules else make_constraint(PlanLimits(description.scene_ids, step_budget),
-                                                                       self.mode)
+        constraint = self.constraint(description, task, step_budget)
         example_task, example = self._example(task)
         system = load_template(self.condition.system_template).render(
             system_values(self.mode, self.condition, rules))
@@ -118,8 +129,19 @@ class Planner:
         user = load_template(self.condition.user_template).render(
             {"example": example_block, "episode": description.to_text(), "step_budget": step_budget,
              "reasoning_mode": self.mode, "matching": self.condition.matching})
+        if self.condition.loop == "closed":
+            user += " " + load_template("closed_first").render({})
         shared = system + "\x00" + json.dumps(example_block, sort_keys=True)
         return RenderedPrompt(system, user, constraint, example_task, sha256_text(shared)[:16])
+
+    def followup(self, prompt: RenderedPrompt, answer: str, feedback: str, description: EpisodeDescription,
+                 task: str, steps_left: int, rounds: Sequence[Any]) -> RenderedPrompt:
+        """The closed loop's next round: the conversation so far, the model's last answer, then `feedback`;
+        the constraint of the table as `description` now shows it, for at most `steps_left` actions, where an
+        empty plan says the task is done (our modes also allow what the earlier `rounds` showed)."""
+        history = (*prompt.history, Message("assistant", answer), Message("user", feedback))
+        constraint = self.constraint(description, task, steps_left, min_actions=0, history=rounds)
+        return replace(prompt, constraint=constraint, history=history)
 
     def plan(self, description: EpisodeDescription, task: str, step_budget: int) -> PlanResult:
         """Render, generate under the constraint, and parse (a parse failure is a result, not an error)."""
@@ -166,11 +188,13 @@ class Planner:
                         prompt_tokens_evaluated=sum(c.prompt_tokens_evaluated for c in cs),
                         prefill_seconds=sum(c.prefill_seconds for c in cs),
                         decode_seconds=sum(c.decode_seconds for c in cs))
-        return PlanResult(prompt, total, won.plan, chosen, tuple(c.text for c in cs))
+        return PlanResult(prompt, total, won.plan, chosen, tuple(c.text for c in cs), won.program)
 
     def finish(self, prompt: RenderedPrompt, completion: Completion) -> PlanResult:
-        """Parse a completion of `request(prompt)`."""
-        return PlanResult(prompt, completion, parse_plan(completion.text, prompt.constraint.reasoning))
+        """Parse a completion of `request(prompt)` (in a closed loop's later rounds an empty plan is valid
+        JSON: it says the task is done)."""
+        return PlanResult(prompt, completion, parse_plan(completion.text, prompt.constraint.reasoning,
+                                                         allow_empty=bool(prompt.history)))
 
     def constraint_record(self, prompt: RenderedPrompt) -> dict[str, Any]:
         """How the episode's constraint was enforced: by whom, and whether our modes' rules were applied while
@@ -184,7 +208,8 @@ class Planner:
         """Our modes as the condition sets them (records and transcripts; all "none"/1: the paper's protocol)."""
         c = self.condition
         return {"anchor": c.anchor, "matching": c.matching, "samples": c.samples,
-                **({"sample_temperature": c.sample_temperature} if c.samples > 1 else {})}
+                **({"sample_temperature": c.sample_temperature} if c.samples > 1 else {}),
+                **({"loop": c.loop} if c.loop != "open" else {})}
 
     def failed(self, prompt: RenderedPrompt, exc: HttpBackendError, seconds: float) -> PlanResult:
         """The result of a request the model's server failed: this episode fails, classified, and a sweep goes
@@ -202,15 +227,36 @@ class Planner:
         return chosen, load_example(chosen)
 
 
+def make_planner(backend: Backend, config: PlannerConfig | None = None) -> Planner:
+    """The planner of the config's condition: NLaP's, or code as policies' for a `policy = "cap"` condition."""
+    config = config or PlannerConfig()
+    if load_condition(config.condition).policy == "cap":
+        from nlap_local.policy.cap.planner import CapPlanner
+
+        return CapPlanner(backend, config)
+    return Planner(backend, config)
+
+
 def episode_rules(condition: Condition, mode: str, description: EpisodeDescription, task: str,
-                  step_budget: int) -> PlanRules | None:
-    """The rules of our modes for one episode under `condition` (None: the paper's free coordinates)."""
+                  step_budget: int, min_actions: int = 1, history: Sequence[Any] = ()) -> PlanRules | None:
+    """The rules of our modes for one episode under `condition` (None: the paper's free coordinates). In a
+    closed loop's later round, `history` (its earlier rounds) adds the positions they showed as destinations
+    and where their actions put objects as starts."""
     if condition.anchor == "none" and condition.matching == "none":
         return None
     from nlap_local.tasks import get_task
 
+    seen: set[tuple[int, int]] = set()
+    put: dict[int, tuple[int, int]] = {}
+    for past in history:
+        seen |= {(o.position.x, o.position.y) for o in past.description.environment.objects if o.position is not None}
+        step = past.step
+        if step is not None and step.planned.action_type == "pick_and_place":
+            put[step.planned.target_object_id] = (round(step.planned.end.x), round(step.planned.end.y))
     return PlanRules.for_episode(description, task, get_task(task).primitive, step_budget, anchor=condition.anchor,
-                                 matching=condition.matching, reasoning=mode, prefix_chars=PREFIX_MAX_CHARS)
+                                 matching=condition.matching, reasoning=mode, prefix_chars=PREFIX_MAX_CHARS,
+                                 min_actions=min_actions, seen=tuple(sorted(seen)),
+                                 put=tuple((i, x, y) for i, (x, y) in sorted(put.items())))
 
 
 def reasoning_mode(config: PlannerConfig) -> str:

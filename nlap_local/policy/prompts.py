@@ -14,6 +14,7 @@ from nlap_local.core.registry import unknown_name
 from nlap_local.core.tomlfile import TableReader, load_toml
 
 EXAMPLE_KINDS = ("with_reasoning", "without_reasoning", "none")
+POLICIES = ("nlap", "cap")  # the paper's reasoning plus coordinates, or our code-as-policies programs
 REASONING_MODES = ("field", "prefix")
 # NLAP.md section 7: novel tasks borrow the example of a similar known task; every other task its own.
 PAPER_EXAMPLES = {
@@ -29,7 +30,8 @@ ANCHORS = ("none", "id", "point")
 MATCHINGS = ("none", "first", "after")
 MODIFIERS = {"anchored": ("anchor", "id"), "anchored-id": ("anchor", "id"), "anchored-point": ("anchor", "point"),
              "matching": ("matching", "after"), "matching-first": ("matching", "first"),
-             "matching-after": ("matching", "after")}
+             "matching-after": ("matching", "after"), "closed": ("loop", "closed")}
+LOOPS = ("open", "closed")  # every action planned at once (the paper's), or one at a time after each observation
 SAMPLES_PREFIX = "sc"  # "sc5": self-consistency over 5 sampled answers
 MAX_SAMPLES = 16
 
@@ -53,11 +55,14 @@ class Condition:
     matching: str = "none"  # one of MATCHINGS: no table (the paper's), or the table before / after the reasoning
     samples: int = 1  # self-consistency: sampled answers voted on (1: one answer, the paper's)
     sample_temperature: float = 0.7  # the temperature of those samples (samples > 1 only)
+    policy: str = "nlap"  # one of POLICIES: what the model writes (reasoning and coordinates, or a program)
+    loop: str = "open"  # one of LOOPS: plan once (the paper's), or again after every action (policy.closed_loop)
 
     @property
     def ours(self) -> bool:
         """Whether a mode of ours (not in the paper's protocol) is on."""
-        return self.anchor != "none" or self.matching != "none" or self.samples > 1
+        return (self.anchor != "none" or self.matching != "none" or self.samples > 1 or self.policy != "nlap"
+                or self.loop != "open")
 
 
 @dataclass(frozen=True)
@@ -90,14 +95,15 @@ def load_condition(name: str, root: Path | None = None) -> Condition:
     data, text = load_toml(path)
     reader = TableReader(path, text, data)
     reader.check_keys(["description", "example", "reasoning_mode", "system_template", "user_template", "anchor",
-                       "matching", "samples", "sample_temperature"])
+                       "matching", "samples", "sample_temperature", "policy", "loop"])
     condition = Condition(name, reader.get("description", str, required=True),
                           reader.get("example", str, required=True), reader.get("reasoning_mode", str, "field"),
                           reader.get("system_template", str, "system"), reader.get("user_template", str, "episode"),
                           reader.get("anchor", str, "none"), reader.get("matching", str, "none"),
-                          reader.get("samples", int, 1), float(reader.get("sample_temperature", (int, float), 0.7)))
+                          reader.get("samples", int, 1), float(reader.get("sample_temperature", (int, float), 0.7)),
+                          reader.get("policy", str, "nlap"), reader.get("loop", str, "open"))
     for key, allowed in (("example", EXAMPLE_KINDS), ("reasoning_mode", REASONING_MODES), ("anchor", ANCHORS),
-                         ("matching", MATCHINGS)):
+                         ("matching", MATCHINGS), ("policy", POLICIES), ("loop", LOOPS)):
         if getattr(condition, key) not in allowed:
             raise reader.fail(key, f"must be one of {', '.join(allowed)}")
     if not 1 <= condition.samples <= MAX_SAMPLES:
@@ -118,6 +124,10 @@ def load_condition(name: str, root: Path | None = None) -> Condition:
                                   f"self-consistency takes 1 .. {MAX_SAMPLES}.")
         else:
             raise unknown_name("condition modifier", modifier, [*MODIFIERS, f"{SAMPLES_PREFIX}5"])
+    if condition.policy != "nlap" and (changes.keys() - {"samples"} or condition.loop != "open"):
+        raise ConfigError(f"Condition '{name}': anchored coordinates, the matching table and the closed loop shape "
+                          f"an NLaP plan; a '{condition.policy}' condition writes a program.",
+                          hint=f"Use '{base}' alone, or with self-consistency ('{base}+sc5').")
     condition = replace(condition, **changes)
     if condition.matching == "first" and condition.reasoning_mode == "prefix":
         raise ConfigError(f"Condition '{name}': in reasoning mode 'prefix' the free text always comes first; "
@@ -222,8 +232,14 @@ def prompt_hash(condition: str, task: str, example: str | None = None, reasoning
     parts = [(root / "conditions" / f"{base}.toml").read_text(encoding="utf-8") + modifiers,
              load_template(chosen.system_template, root).source, load_template(chosen.user_template, root).source,
              reasoning_mode or chosen.reasoning_mode]
+    if chosen.loop == "closed":
+        parts += [load_template(name, root).source for name in ("closed_first", "closed_feedback")]
     if chosen.example != "none":
         folder = root / "examples" / example_for(task, example)
         parts += [(folder / name).read_text(encoding="utf-8") if (folder / name).is_file() else ""
                   for name in ("episode.json", "reasoning.txt")]
+        if chosen.policy == "cap":
+            folder = root / "cap" / "examples" / example_for(task, example)
+            parts += [(folder / name).read_text(encoding="utf-8") if (folder / name).is_file() else ""
+                      for name in ("program.py", "reasoning.txt")]
     return sha256_text("\x00".join(parts))[:16]

@@ -22,6 +22,7 @@ class PlanLimits:
 
     scene_ids: tuple[int, ...]
     step_budget: int
+    min_actions: int = 1  # 0: an empty plan says the task is done (closed loop's later rounds)
 
 
 def _point(strict: bool) -> dict[str, Any]:
@@ -56,6 +57,7 @@ def plan_schema(limits: PlanLimits | None) -> dict[str, Any]:
     """
     actions: dict[str, Any] = {"type": "array", "items": action_schema(limits), "minItems": 1}
     if limits is not None:
+        actions["minItems"] = limits.min_actions
         actions["maxItems"] = max(1, limits.step_budget)
     return {"type": "object", "properties": {"actions": actions}, "required": ["actions"],
             "additionalProperties": False}

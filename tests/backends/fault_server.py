@@ -28,6 +28,7 @@ class FaultStub(ThreadingHTTPServer):
         self.script = list(script)
         self.seen: list[str] = []  # the step each request got
         self.authorizations: list[str] = []
+        self.bodies: list[dict[str, Any]] = []  # each request's JSON body (None when it was not JSON)
         self.stopping = threading.Event()
         self.hung_up = threading.Event()  # a client closed the connection while a step was still sending
         self._lock = threading.Lock()
@@ -63,7 +64,11 @@ class _StubHandler(BaseHTTPRequestHandler):
     protocol_version = "HTTP/1.1"
 
     def do_POST(self) -> None:
-        self.rfile.read(int(self.headers.get("Content-Length", 0)))
+        body = self.rfile.read(int(self.headers.get("Content-Length", 0)))
+        try:
+            self.server.bodies.append(json.loads(body))
+        except ValueError:
+            self.server.bodies.append(None)
         self.server.authorizations.append(self.headers.get("Authorization", ""))
         step = self.server.next_step()
         kind, _, arg = step.partition(":")

@@ -459,6 +459,10 @@ REFUSED = {
     "not_after_operator": "x = 1 + not scene\n",
     "comparison_then_not": "x = scene == not scene\n",
     "conditional_without_else": "x = 1 if scene\n",
+    # the sandbox runs these (no effect); the grammar takes only API calls as expression statements
+    "bare_name_statement": "scene\n",
+    "bare_comparison_statement": "prompt != 1\n",
+    "builtin_call_statement": "len(scene)\n",
 }
 
 
@@ -523,6 +527,19 @@ def test_comments_only_lead_and_count_as_lines(llg: Any, bytes_tokenizer: Any) -
     short = checker(llg, bytes_tokenizer, TABLETOP_VALUES, TABLETOP_FUNCTIONS, max_lines=3)
     assert short.accepts("# one\n# two\nx = 1\n")
     assert not short.accepts("# one\n# two\n# three\nx = 1\n")
+    required = checker(llg, bytes_tokenizer, TABLETOP_VALUES, TABLETOP_FUNCTIONS, comments="required", max_lines=4)
+    assert required.accepts("# why\nx = 1\n") and required.accepts("# one\n# two\n\nx = 1\n")
+    assert not required.accepts("x = 1\n") and not required.accepts("\n# why\nx = 1\n")
+    with pytest.raises(ValueError, match="comments"):
+        program_grammar(TABLETOP_VALUES, TABLETOP_FUNCTIONS, comments="yes")
+    ending = checker(llg, bytes_tokenizer, TABLETOP_VALUES, TABLETOP_FUNCTIONS, end_at_blank_line=True)
+    assert ending.accepts("# a\n\nx = 1\ny = 2\n") and ending.accepts("x = 1\ny = 2\n\n")
+    assert not ending.accepts("x = 1\n\ny = 2\n") and not ending.accepts("x = 1\n\n\n")
+    assert not ending.accepts("if x:\n\n    y = 2\n")
+    matcher, taken, length = ending.fed("x = 1\n\n")
+    assert taken == length and matcher.is_stopped()  # nothing but the end may follow
+    two = checker(llg, bytes_tokenizer, TABLETOP_VALUES, TABLETOP_FUNCTIONS, max_comments=2)
+    assert two.accepts("# one\n\n# two\nx = 1\n") and not two.accepts("# one\n# two\n# three\nx = 1\n")
 
 
 def test_max_line_chars_bounds_comments_and_strings(llg: Any, bytes_tokenizer: Any) -> None:
@@ -683,6 +700,13 @@ def calls(inner: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
     )
 
 
+def api_calls(inner: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
+    """Calls of the API's functions: the only expressions the grammar takes as statements."""
+    one, two = inner, fmt("{}, {}", inner, inner)
+    return st.one_of(fmt("find({})", one), fmt("find({}, texture={})", inner, inner), fmt("match({})", one),
+                     fmt("pick_place({})", two), fmt("pick_place({}, rotation={})", two, inner), fmt("sweep({})", two))
+
+
 def operand(inner: st.SearchStrategy[str] | None) -> st.SearchStrategy[str]:
     """One operand on a level: at most 2 operand tokens (trailers, a call or display), brackets holding `inner`
     (the next level) or, on the last level, simple atoms."""
@@ -724,7 +748,7 @@ SIMPLE_STATEMENTS = st.one_of(
     fmt("d[{}] += {}", expression(2), LINE_EXPRESSION),
     fmt("a, b = {}, {}", expression(2), expression(2)),
     fmt("(a, b), s = {}", LINE_EXPRESSION),
-    calls(expression(2)),
+    api_calls(expression(2)),
     st.just("pass"),
 )
 LOOP_HEADERS = st.one_of(

@@ -105,4 +105,5 @@ def test_a_disagreeing_action_type_is_recorded_not_fatal(scene: Any) -> None:
 
 
 def test_every_reason_is_in_the_taxonomy() -> None:
-    assert len(set(ex.REASONS)) == 8
+    assert len(set(ex.REASONS)) == len(ex.REASONS) == 10
+    assert {ex.PROGRAM_REJECTED, ex.PROGRAM_ERROR} <= set(ex.REASONS)  # code as policies' own two

@@ -160,6 +160,14 @@
     if (d.steps_detail) parts.push(el("h5", {}, "executed steps"), stepsTable(d.steps_detail));
     if (d.reasoning && d.reasoning.length) parts.push(el("h5", {}, "reasoning"), el("ol", { class: "reasoning" }, [].concat(d.reasoning).map((r) => el("li", {}, r))));
     parts.push(el("h5", {}, "raw output"), el("pre", { class: "raw-output" }, d.raw_output ?? "(none: no model)"));
+    if (d.program) parts.push(el("p", { class: "program" }, `program: ${json(d.program)}`));
+    if (d.rounds && d.rounds.length) {
+      parts.push(el("h5", {}, `closed loop: ${d.rounds.length} round${d.rounds.length === 1 ? "" : "s"}`),
+        d.rounds.map((r, i) => el("details", { class: "round" },
+          el("summary", {}, `round ${i + 1}: ${r.done ? "done (empty plan)" : r.issues === null || r.issues === undefined ? "no action ran" : (r.issues.length ? r.issues.join(", ") : "ok")}`),
+          i ? el("pre", { class: "round-message" }, r.message || "") : null,
+          el("pre", { class: "raw-output" }, r.raw_output || ""))));
+    }
     if (d.vote) parts.push(el("p", {}, `self-consistency vote: ${json(d.vote)}`));
     if (d.sample_texts && d.sample_texts.length > 1) {
       parts.push(d.sample_texts.map((t, i) => el("details", {}, el("summary", {}, `sample ${i + 1}`), el("pre", {}, t))));

@@ -32,7 +32,9 @@ def program_grammar(
     max_depth: int = 3,
     max_lines: int = 40,
     max_line_chars: int = 160,
-    comments: bool = True,
+    comments: bool | str = True,
+    max_comments: int | None = None,
+    end_at_blank_line: bool = False,
     limits: Limits = DEFAULT_LIMITS,
 ) -> str:
     """The Lark grammar (llguidance's dialect) of the programs a model may write against an API.
@@ -41,13 +43,17 @@ def program_grammar(
     values or targets; any other identifier may be read or assigned (the sandbox still checks that a name read
     is an API value or assigned somewhere). `values` only need to be legal names; one longer than NAME_CHARS
     stays writable. Blocks nest at most `max_depth` deep, 4 spaces a level, each holding a statement. The whole
-    output (an optional leading block of `#` comment lines when `comments`, blank lines, statements) is at most
-    `max_lines` lines, each ending in a newline; `max_line_chars` bounds a comment line and a string literal.
+    output (a leading block of `#` comment lines: optional when `comments` is True, at least one line when it
+    is "required", none when False; at most `max_comments` of them when given; blank lines; statements) is at
+    most `max_lines` lines, each ending in a newline; `max_line_chars` bounds a comment line and a string
+    literal. With `end_at_blank_line` a blank line after the first statement ends the program (a model that
+    would go on writing after its program has no other way to stop); otherwise blank lines may come anywhere.
     The layout is fixed, close to black's: `x = 1`, `f(a, b=1)`, `{"k": v}`, `xs[1:]`, an operator spaced on
     both sides or on neither, no spaces inside brackets, none at a line's end. Every repetition is bounded and
     every nesting costs depth, so the language is finite and decoding ends; statements and expressions never
     nest deeper than `limits.max_depth`, the sandbox's bound."""
-    return _Builder(values, functions, max_depth, max_lines, max_line_chars, comments, limits).grammar()
+    return _Builder(values, functions, max_depth, max_lines, max_line_chars, comments, limits,
+                    max_lines if max_comments is None else max_comments, end_at_blank_line).grammar()
 
 
 def _public(name: object) -> bool:
@@ -115,7 +121,8 @@ class _Builder:
     cheap (with a 150k-token vocabulary, at most about 30k Earley items of the default 50k per mask)."""
 
     def __init__(self, values: Sequence[str], functions: Sequence[str], max_depth: int, max_lines: int,
-                 max_line_chars: int, comments: bool, limits: Limits) -> None:
+                 max_line_chars: int, comments: bool | str, limits: Limits, max_comments: int,
+                 end_at_blank_line: bool) -> None:
         if isinstance(values, str) or isinstance(functions, str):
             raise TypeError("values and functions are sequences of names, not one string")
         for name in [*values, *functions]:
@@ -127,12 +134,17 @@ class _Builder:
             raise ValueError(f"API names both values and functions: {sorted(both)}")
         if not 0 <= max_depth <= MAX_NESTING:
             raise ValueError(f"max_depth must be 0 to {MAX_NESTING}, got {max_depth}")
-        if max_lines < 1:
-            raise ValueError(f"max_lines must be at least 1, got {max_lines}")
+        if comments not in (True, False, "required"):
+            raise ValueError(f"comments must be True, False or 'required', got {comments!r}")
+        if max_comments < (comments == "required"):
+            raise ValueError(f"max_comments must be at least 1 when comments are required, got {max_comments}")
+        if max_lines < 1 + (comments == "required"):
+            raise ValueError(f"max_lines must be at least {1 + (comments == 'required')}, got {max_lines}")
         if max_line_chars < 16:
             raise ValueError(f"max_line_chars must be at least 16, got {max_line_chars}")
         self.values, self.functions = sorted(set(values)), sorted(set(functions))
         self.max_depth, self.max_lines, self.comments = max_depth, max_lines, comments
+        self.max_comments, self.end_at_blank_line = max_comments, end_at_blank_line
         self.limits = limits
         self.string_chars = min(max_line_chars, limits.max_sequence)
         self.comment_chars = max_line_chars - 1
@@ -357,17 +369,19 @@ class _Builder:
             self.trailed_atom(n), _repeat(self.trailer(n), 0, LEVEL_OPERATORS - 1), f'"[" {self.test(n - 1)} "]"'])))
 
     def simple_statement(self, n: int) -> str:
-        """An expression, pass, an assignment (chained, to tuples of names, of a bare tuple) or an augmented
-        assignment. Subscripts inside a tuple target (`a[0], b = ...`, which the sandbox allows) are left out:
-        they would double what the parser predicts at every line start."""
+        """A call of an API function, pass, an assignment (chained, to tuples of names, of a bare tuple) or an
+        augmented assignment. The sandbox also runs any other expression as a statement, which has no effect:
+        left out, a model cannot fill lines with them. Subscripts inside a tuple target (`a[0], b = ...`, which
+        the sandbox allows) are left out too: they would double what the parser predicts at every line start."""
         def build() -> str:
             value = self.test(n)
+            call = f'API "(" {self.arguments(n, 0, None, None)}? ")"' if self.functions else None
             lhs = self.rule(f"lhs{n}", lambda: _alternatives(
                 self.target(n), _sequence(self.for_target(n - 1), 2, ITEMS)))
             # a bare tuple's comma makes a Tuple node: its items stay on this level, one operator spent
             element = self.operand(n, 1, 0, False, negation=True)
             rhs = self.rule(f"rhs{n}", lambda: _alternatives(value, _sequence(element, 2, ITEMS)))
-            return _alternatives(value, '"pass"', f"{_repeat(f'{lhs} ASSIGN', 1, TARGETS)} {rhs}",
+            return _alternatives(call, '"pass"', f"{_repeat(f'{lhs} ASSIGN', 1, TARGETS)} {rhs}",
                                  f'(NAME | "_" | {self.subscript_target(n)}) AUGMENTED {value}')
         return self.rule(f"sm{n}", build)
 
@@ -403,12 +417,12 @@ class _Builder:
     # -- the line machine
 
     def after_statement(self, stack: str, left: int, elifs: int) -> str:
-        """After a complete statement in the blocks `stack`: the end, a blank line, a statement at any open
-        level, or an elif/else continuing a chain."""
+        """After a complete statement in the blocks `stack`: the end, a blank line (with end_at_blank_line: the
+        end), a statement at any open level, or an elif/else continuing a chain."""
         def build() -> str:
             parts = ['""']
             if left >= 1:
-                parts.append(f"NL {self.after_statement(stack, left - 1, elifs)}")
+                parts.append("NL" if self.end_at_blank_line else f"NL {self.after_statement(stack, left - 1, elifs)}")
                 parts += [self.statement_at(stack[:level], left, elifs) for level in range(len(stack) + 1)]
             if left >= 2:
                 parts += [self.continuation(stack[:level + 1], left, elifs)
@@ -419,7 +433,7 @@ class _Builder:
     def after_header(self, stack: str, left: int, elifs: int) -> str:
         """After a header: blank lines, then the block's first statement."""
         return self.rule(f"h{left}_{stack}_{elifs}", lambda: _alternatives(
-            f"NL {self.after_header(stack, left - 1, elifs)}" if left >= 2 else None,
+            f"NL {self.after_header(stack, left - 1, elifs)}" if left >= 2 and not self.end_at_blank_line else None,
             self.statement_at(stack, left, elifs)))
 
     def statement_at(self, prefix: str, left: int, elifs: int) -> str:
@@ -445,19 +459,22 @@ class _Builder:
                 f"{self.else_line(level)} {self.after_header(chain[:-1] + _ELSE, left - 1, elifs)}")
         return self.rule(f"x{left}_{chain}_{elifs}", build)
 
-    def opening(self, left: int) -> str:
-        """Before the first statement: comment lines (if allowed) and blank lines."""
+    def opening(self, left: int, comments: int, required: bool = False) -> str:
+        """Before the first statement: up to `comments` comment lines (if allowed) and blank lines;
+        `required`: the output starts with a comment line."""
         def build() -> str:
+            if required:
+                return f"COMMENT {self.opening(left - 1, comments - 1)}"
             parts = []
             if left >= 2:
-                if self.comments:
-                    parts.append(f"COMMENT {self.opening(left - 1)}")
-                parts.append(f"NL {self.opening(left - 1)}")
+                if self.comments and comments > 0:
+                    parts.append(f"COMMENT {self.opening(left - 1, comments - 1)}")
+                parts.append(f"NL {self.opening(left - 1, comments)}")
             parts.append(self.statement_at("", left, 0))
             return _alternatives(*parts)
-        return self.rule(f"o{left}", build)
+        return self.rule(f"o{left}_{comments}{'r' if required else ''}", build)
 
     def grammar(self) -> str:
-        start = self.opening(self.max_lines)
+        start = self.opening(self.max_lines, self.max_comments, required=self.comments == "required")
         lines = [f"start: {start}", *(f"{name}: {body}" for name, body in self.rules.items())]
         return "\n".join([*lines, *self.terminals()]) + "\n"
