@@ -31,7 +31,7 @@ $(VENV)/.stamp-run: pyproject.toml | $(BIN)/python
 	@touch $@
 
 $(VENV)/.stamp-dev: pyproject.toml | $(BIN)/python
-	$(PIP) install -e '.[llama,hf,server,dev]'
+	$(PIP) install -e '.[llama,hf,server,ray,dev]'
 	@touch $@ $(VENV)/.stamp-run
 
 test: $(VENV)/.stamp-dev

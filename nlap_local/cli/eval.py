@@ -40,7 +40,9 @@ def _default_out(config: Any) -> Path:
 
     if config.source != "flags":
         return RUNS_DIR / config.name
-    return RUNS_DIR / f"sweep-{sha256_text(json.dumps(config.to_dict(), sort_keys=True))[:8]}"
+    # where the episodes run is no part of what they are: the same sweep on Ray resumes the local folder
+    settings = {k: v for k, v in config.to_dict().items() if k not in ("executor", "address")}
+    return RUNS_DIR / f"sweep-{sha256_text(json.dumps(settings, sort_keys=True))[:8]}"
 
 
 @click.command("eval")
@@ -72,6 +74,12 @@ def _default_out(config: Any) -> Path:
                    "(default 1: one after another).")
 @click.option("--workers", type=click.IntRange(1, 64), default=None,
               help="Processes for the oracle/random/perfect-text baselines (models always run in one).")
+@click.option("--executor", type=click.Choice(["local", "ray"]), default=None,
+              help="Where model episodes run: this process (local, the default) or a Ray cluster's actors, one "
+                   "per node, with this process the only writer of the run folder (needs the ray extra).")
+@click.option("--address", default=None,
+              help="With --executor ray: the cluster (host:port of `ray start --head`, or 'auto' for the one "
+                   "started on this machine); without it a Ray instance is started here for the sweep.")
 @click.option("--transcripts/--no-transcripts", default=None, help="Save a JSON transcript per episode.")
 @click.option("--gifs/--no-gifs", default=None, help="Save a top-view GIF beside each transcript.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -90,8 +98,8 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
                  episodes: int | None, first_seed: int | None, models: tuple[str, ...],
                  conditions: tuple[str, ...], describers: tuple[str, ...], backend: str | None,
                  max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
-                 sampling_seed: int | None, parallel: int | None, workers: int | None, transcripts: bool | None,
-                 gifs: bool | None,
+                 sampling_seed: int | None, parallel: int | None, workers: int | None, executor: str | None,
+                 address: str | None, transcripts: bool | None, gifs: bool | None,
                  out: Path | None, rerun_changed: bool, retry_errors: bool, make_report: bool, quiet: bool,
                  as_json: bool) -> None:
     """Run a sweep: tasks x levels x episodes x models x conditions x describers, resumable.
@@ -107,7 +115,7 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
              "models": _split(models), "conditions": _split(conditions), "describers": _split(describers),
              "backend": backend, "max_tokens": max_tokens, "temperature": temperature, "top_p": top_p,
              "top_k": top_k, "sampling_seed": sampling_seed, "parallel": parallel, "workers": workers,
-             "transcripts": transcripts,
+             "executor": executor, "address": address, "transcripts": transcripts,
              "gifs": gifs}
     config, run_dir = _config(config_path, resume, flags)
     run_dir = run_dir or out or _default_out(config)

@@ -156,8 +156,8 @@ def _run_locked(config: SweepConfig, run_dir: Path, progress: bool,
         else set()
     done = {cell_key(r) for r in loaded.records} - redo - retry
     todo = [c for c in cells(config) if c.key not in done]
-    if factory is None:  # a factory (tests) supplies its own backends, with no files to check
-        _check_models(config, todo)
+    if factory is None and config.executor == "local":  # a factory (tests) supplies its own backends; on Ray
+        _check_models(config, todo)  # each node's actor checks its own files
     total = len(cells(config))
     kinds = {"baseline": sum(c.is_baseline for c in todo), "model": sum(not c.is_baseline for c in todo)}
     tally = Tally(total, total - len(todo), kinds, parallel=config.parallel)
@@ -171,7 +171,7 @@ def _run_locked(config: SweepConfig, run_dir: Path, progress: bool,
         if retry:
             bar.note(f"eval: running again {len(retry)} episode(s) whose model server failed them (--retry-errors)")
         try:
-            for record in _records(config, run_dir, todo, factory):
+            for record in _records(config, run_dir, todo, factory, bar.note):
                 store.append(record)
                 failures += record.get("reason") == BACKEND_ERROR
                 bar.update(record, "baseline" if record["model"] in BASELINES else "model")
@@ -186,10 +186,11 @@ def _run_locked(config: SweepConfig, run_dir: Path, progress: bool,
                        time.perf_counter() - clock, failures, len(redo), len(retry - redo))
 
 
-def _records(config: SweepConfig, run_dir: Path, todo: list[Cell],
-             factory: Callable[[str], Backend] | None) -> Iterator[dict[str, Any]]:
+def _records(config: SweepConfig, run_dir: Path, todo: list[Cell], factory: Callable[[str], Backend] | None,
+             note: Callable[[str], None] | None = None) -> Iterator[dict[str, Any]]:
     """Baselines first (in `config.workers` processes when > 1), then model cells in one process, in run
-    order, `config.parallel` episodes of a model in flight (records in the order they finish)."""
+    order, `config.parallel` episodes of a model in flight (records in the order they finish); with the Ray
+    executor the model cells run on the cluster's actors instead (eval.ray_executor)."""
     from nlap_local.eval.runner import PlannerCells, with_parallel
 
     baselines = [c for c in todo if c.is_baseline]
@@ -202,6 +203,12 @@ def _records(config: SweepConfig, run_dir: Path, todo: list[Cell],
             records = (runner.run(c) for c in baselines)
         for record in records:
             yield with_parallel(record, config.parallel)
+        if config.executor == "ray":
+            from nlap_local.eval.ray_executor import ray_records
+
+            for record in ray_records(config, run_dir, models, factory, note):
+                yield with_parallel(record, config.parallel)
+            return
         for group in _by_model(models):
             for record in runner.stream(group):
                 yield with_parallel(record, config.parallel)

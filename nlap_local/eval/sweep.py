@@ -22,7 +22,9 @@ NO_CONDITION = "-"  # baselines ignore the prompt condition; one cell per episod
 TASK_SETS = ("paper", "all")
 LEVEL_CHOICES = ("paper", "all", "L1", "L2", "L3", "L4")
 SWEEP_KEYS = ("name", "tasks", "levels", "episodes", "first_seed", "models", "conditions", "describers",
-              "backend", "decoding", "max_tokens", "parallel", "workers", "transcripts", "gifs")
+              "backend", "decoding", "max_tokens", "parallel", "workers", "transcripts", "gifs", "executor",
+              "address")
+EXECUTORS = ("local", "ray")  # where model episodes run: this process, or a Ray cluster (eval.ray_executor)
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,8 @@ class SweepConfig:
     workers: int = 2  # processes for the baselines (measured: 2 halve their time on 2 cores); models use one
     transcripts: bool = True  # one JSON transcript per model episode (prompt, output, steps)
     gifs: bool = False  # top-view GIFs for the transcripts (costs a render per action)
+    executor: str = "local"  # one of EXECUTORS; never changes a record but for its provenance
+    address: str | None = None  # the Ray cluster (executor "ray"): None starts one here, "auto" finds `ray start`'s
     name: str = "sweep"
     source: str = field(default="flags", compare=False)
 
@@ -69,7 +73,7 @@ class SweepConfig:
                 "temperature": self.temperature, "top_p": self.top_p, "top_k": self.top_k,
                 "sampling_seed": self.sampling_seed, "parallel": self.parallel, "workers": self.workers,
                 "transcripts": self.transcripts,
-                "gifs": self.gifs}
+                "gifs": self.gifs, "executor": self.executor, "address": self.address}
 
 
 @dataclass(frozen=True)
@@ -141,6 +145,11 @@ def validate(config: SweepConfig) -> SweepConfig:
         raise ConfigError(f"workers must be at least 1, not {config.workers}.")
     if not 1 <= config.parallel <= 64:
         raise ConfigError(f"parallel must be 1 .. 64, not {config.parallel}.")
+    if config.executor not in EXECUTORS:
+        raise unknown_name("executor", config.executor, EXECUTORS)
+    if config.address is not None and config.executor != "ray":
+        raise ConfigError(f"address {config.address!r} is for the Ray executor; this sweep's executor is "
+                          f"{config.executor!r}.", hint="Add --executor ray (executor = \"ray\"), or drop the address.")
     from nlap_local.eval.decoding import check_override
 
     for name, value in config.decoding.items():
@@ -218,7 +227,8 @@ def load_sweep(path: Path) -> SweepConfig:
             describers=names("describers", base.describers), backend=reader.get("backend", str, None),
             workers=count("workers", base.workers, 1), parallel=count("parallel", base.parallel, 1),
             transcripts=reader.get("transcripts", bool, True),
-            gifs=reader.get("gifs", bool, False), name=reader.get("name", str, path.stem), source=str(path),
+            gifs=reader.get("gifs", bool, False), executor=reader.get("executor", str, "local"),
+            address=reader.get("address", str, None), name=reader.get("name", str, path.stem), source=str(path),
             **_decoding_table(reader))
         return validate(config)
     except NlapError as exc:  # unknown names, bad counts: say which file (and line) they came from
