@@ -56,14 +56,14 @@ def episode(task_name: str, seed: int, level: str | None, model_id: str | None, 
     from nlap_local.tasks import canonical
 
     task = canonical(task_name)
-    closed = load_condition(condition).loop == "closed"  # a wrong name fails before any model loads
+    load_condition(condition)  # a wrong name fails before any model loads
     if example not in (None, "same_task"):
         canonical(example)
     sampling = merge(None if model_id in PERFECT_NAMES else model_id or DEFAULT_MODEL,
                      {"max_tokens": max_tokens, "temperature": temperature, "top_p": top_p, "top_k": top_k,
                       "seed": sampling_seed})
     config = PlannerConfig(condition, example, reasoning_mode, sampling)
-    model = _backend(model_id, backend, closed)
+    model = _backend(model_id, backend, condition)
     try:
         run = run_episode(task, level.upper() if level else None, seed, model, config, describer=describer,
                           frames=save_dir is not None)
@@ -77,15 +77,15 @@ def episode(task_name: str, seed: int, level: str | None, model_id: str | None, 
     _print(run, files)
 
 
-def _backend(model_id: str | None, backend: str | None, closed: bool) -> Any:
+def _backend(model_id: str | None, backend: str | None, condition: str) -> Any:
     if model_id in PERFECT_NAMES:
         return None
     from nlap_local.backends.factory import load_backend
     from nlap_local.backends.options import LocalOptions
-    from nlap_local.policy import closed_loop
+    from nlap_local.policy.prompts import context_window
 
-    # a closed loop's conversation grows by an answer and a table per round: give it room
-    return load_backend(model_id, backend, options=LocalOptions(n_ctx=closed_loop.CONTEXT) if closed else None)
+    window = context_window([condition])
+    return load_backend(model_id, backend, options=LocalOptions(n_ctx=window) if window else None)
 
 
 def _save(run: Any, folder: Path, model_id: str, config: Any) -> list[Path]:

@@ -69,12 +69,29 @@ class CellWorker:
         from nlap_local.eval.runner import PlannerCells
 
         self._scratch = Path(tempfile.mkdtemp(prefix="nlap-ray-"))
+        self._config, self._factory = config, factory
         self._cells = PlannerCells(config, self._scratch, factory)
+        self._ready: set[str] = set()
+
+    def _fetch(self, model: str) -> None:
+        """The model's file in this node's cache: pulled from the catalog's sources (checksummed) unless it is
+        there and verified already, or NLAP_HOME points to a shared folder holding it. A server model needs none."""
+        if model in self._ready or self._factory is not None:
+            return
+        from nlap_local.backends.catalog import get_entry
+        from nlap_local.backends.fetch import pull
+
+        entry = get_entry(model)
+        if (self._config.backend or entry.backends[0]) != "openai_http":
+            pull(entry, show_progress=False)
+        self._ready.add(model)
 
     def run(self, cells: Sequence[Cell]) -> list[tuple[dict[str, Any], dict[str, bytes]]]:
         """The unit's records, in the order they finished, each with its files (path in the run -> bytes)."""
         import socket
 
+        for model in dict.fromkeys(c.model for c in cells):
+            self._fetch(model)
         out = []
         for record in self._cells.stream(list(cells)):
             files: dict[str, bytes] = {}

@@ -168,12 +168,10 @@ class PlannerCells:
             self.close()
             from nlap_local.backends.factory import load_backend
             from nlap_local.backends.options import LocalOptions
-            from nlap_local.policy import closed_loop
-            from nlap_local.policy.prompts import load_condition
+            from nlap_local.policy.prompts import context_window
 
-            # a closed loop's conversation grows by an answer and a table per round: give it room
-            closed = any(load_condition(c).loop == "closed" for c in self.config.conditions if c != NO_CONDITION)
-            options = LocalOptions(sequences=self.config.parallel, n_ctx=closed_loop.CONTEXT if closed else None)
+            window = context_window([c for c in self.config.conditions if c != NO_CONDITION])
+            options = LocalOptions(sequences=self.config.parallel, n_ctx=window)
             self._backend = (self.factory(cell.model) if self.factory
                              else load_backend(cell.model, self.config.backend, options=options))
             self._model = cell.model

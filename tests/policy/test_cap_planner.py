@@ -56,6 +56,16 @@ def test_the_cap_conditions_are_ours_and_take_no_nlap_modes() -> None:
             load_condition(modes)
 
 
+def test_cap_and_closed_loop_sweeps_load_their_models_with_room_for_their_prompts() -> None:
+    from nlap_local.policy import closed_loop
+    from nlap_local.policy.cap import planner as cap
+    from nlap_local.policy.prompts import context_window
+
+    assert context_window(["cot", "no_cot+anchored"]) is None  # the paper's prompts fit the default 4096
+    assert context_window(["cot", "cap-cot"]) == cap.CONTEXT == 8192
+    assert context_window(["cap-cot", "cot+closed"]) == closed_loop.CONTEXT == 16384
+
+
 def test_the_planner_follows_the_condition() -> None:
     assert type(make_planner(ScriptedBackend([]), PlannerConfig("cap-cot"))) is CapPlanner
     assert type(make_planner(ScriptedBackend([]), PlannerConfig("cot"))) is Planner

@@ -28,6 +28,9 @@ POLICY = "cap"
 MAX_LINES = 40  # of a program, its comment lines included (the grammar's bound; the examples use at most 28)
 MAX_COMMENT_LINES = MAX_REASONING_STEPS  # the reasoning's lines, bounded as NLaP's reasoning steps are
 FENCES = ("```python\n", "```py\n", "```\n")  # what a server's unconstrained reply may wrap a program in
+# The context window a CaP sweep's local backend is loaded with (never past the model's own): the API's
+# reference and the example program make prompts of up to about 3.3k tokens, plus max_tokens.
+CONTEXT = 8192
 
 
 @dataclass(frozen=True)
