@@ -34,7 +34,7 @@ def one_paragraph(done: subprocess.CompletedProcess[str], code: int) -> str:
 @pytest.mark.parametrize("args, suggestion", [
     (["eval", "--tasks", "rotat", "--model", "oracle"], "'rotate'"),
     (["eval", "--tasks", "rotate", "--model", "smolm2"], f"'{MODEL}'"),
-    (["eval", "--tasks", "rotate", "--model", MODEL, "--condition", "co"], "'cot'"),
+    (["eval", "--tasks", "rotate", "--model", MODEL, "--condition", "cto"], "'cot'"),
     (["eval", "--tasks", "rotate", "--model", "oracle", "--describer", "ground_truht"], "'ground_truth'"),
     (["episode", "--task", "rotat", "--seed", "0"], "'rotate'"),
     (["episode", "--task", "rotate", "--seed", "0", "--model", "smolm2"], f"'{MODEL}'"),

@@ -82,7 +82,7 @@ def _backend(model_id: str | None, backend: str | None, condition: str) -> Any:
         return None
     from nlap_local.backends.factory import load_backend
     from nlap_local.backends.options import LocalOptions
-    from nlap_local.policy.prompts import context_window
+    from nlap_local.policy.planners import context_window
 
     window = context_window([condition])
     return load_backend(model_id, backend, options=LocalOptions(n_ctx=window) if window else None)

@@ -49,7 +49,8 @@ def sweep_prompts(config: SweepConfig, model: str, tokenize: Callable[[Any], lis
     from nlap_local.backends.protocol import GenerationRequest
     from nlap_local.eval.decoding import merge
     from nlap_local.perception import describe
-    from nlap_local.policy.planner import PlannerConfig, make_planner
+    from nlap_local.policy.planner import PlannerConfig
+    from nlap_local.policy.planners import make_planner
     from nlap_local.tasks import get_task
 
     chosen = [c for c in order(replace(config, models=(model,))) if c.model == model]

@@ -168,7 +168,7 @@ class PlannerCells:
             self.close()
             from nlap_local.backends.factory import load_backend
             from nlap_local.backends.options import LocalOptions
-            from nlap_local.policy.prompts import context_window
+            from nlap_local.policy.planners import context_window
 
             window = context_window([c for c in self.config.conditions if c != NO_CONDITION])
             options = LocalOptions(sequences=self.config.parallel, n_ctx=window)

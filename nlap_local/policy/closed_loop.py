@@ -4,7 +4,7 @@ plans the rest; only the first action of each plan runs."""
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Generator
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -25,7 +25,6 @@ if TYPE_CHECKING:
     from nlap_local.backends.protocol import Completion, GenerationRequest
     from nlap_local.perception.description import EpisodeDescription
     from nlap_local.policy.planner import Planner, PlanResult, RenderedPrompt
-    from nlap_local.policy.rollout import Answers
     from nlap_local.tasks.episode import Episode
 
 
@@ -116,7 +115,8 @@ def closed_loop_outcome(episode: Episode, steps: list[StepRecord], rounds: list[
                    tuple(steps))
 
 
-Rounds = Generator[tuple["Planner", tuple["GenerationRequest", ...]], "Answers",
+Answers = Sequence["Completion | BaseException"]  # a round's completions (or the backend's errors), in order
+Rounds = Generator[tuple["Planner", tuple["GenerationRequest", ...]], Answers,
                    tuple["PlanResult", Outcome, tuple[Round, ...]]]
 
 

@@ -227,16 +227,6 @@ class Planner:
         return chosen, load_example(chosen)
 
 
-def make_planner(backend: Backend, config: PlannerConfig | None = None) -> Planner:
-    """The planner of the config's condition: NLaP's, or code as policies' for a `policy = "cap"` condition."""
-    config = config or PlannerConfig()
-    if load_condition(config.condition).policy == "cap":
-        from nlap_local.policy.cap.planner import CapPlanner
-
-        return CapPlanner(backend, config)
-    return Planner(backend, config)
-
-
 def episode_rules(condition: Condition, mode: str, description: EpisodeDescription, task: str,
                   step_budget: int, min_actions: int = 1, history: Sequence[Any] = ()) -> PlanRules | None:
     """The rules of our modes for one episode under `condition` (None: the paper's free coordinates). In a

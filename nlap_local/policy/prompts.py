@@ -78,17 +78,6 @@ class Example:
     matching: dict[str, Any] | None = None  # which scene object each prompt picture shows (ground truth)
 
 
-def context_window(conditions: list[str] | tuple[str, ...]) -> int | None:
-    """The context window a local backend needs for these conditions (None: the default 4096 will do): a
-    closed loop's conversation grows every round, a program's prompt carries the API's reference."""
-    from nlap_local.policy import closed_loop
-    from nlap_local.policy.cap import planner as cap
-
-    needs = [closed_loop.CONTEXT if c.loop == "closed" else cap.CONTEXT if c.policy == "cap" else 0
-             for c in map(load_condition, conditions)]
-    return max(needs, default=0) or None
-
-
 def condition_names(root: Path | None = None) -> list[str]:
     """The conditions that exist: one TOML file each in prompts/conditions/."""
     return sorted(p.stem for p in ((root or prompts_dir()) / "conditions").glob("*.toml"))

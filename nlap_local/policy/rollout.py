@@ -14,9 +14,9 @@ from nlap_local.policy.planner import (
     PlannerConfig,
     PlanResult,
     episode_rules,
-    make_planner,
     reasoning_mode,
 )
+from nlap_local.policy.planners import make_planner
 from nlap_local.policy.prompts import load_condition
 
 if TYPE_CHECKING:

@@ -11,7 +11,7 @@ import pytest
 from nlap_local.backends.bench import SCENES
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.constraint import OutputConstraint
-from nlap_local.backends.errors import BackendError
+from nlap_local.backends.errors import ContextWindowFull
 from nlap_local.backends.protocol import Completion, GenerationRequest, stream_completions
 
 from .backend_helpers import IDS, planning_request, require_module
@@ -95,8 +95,10 @@ def test_one_request_through_the_batch_context_matches_generate(batched: Any, pl
 def test_a_too_long_request_fails_clearly_and_the_context_still_works(batched: Any,
                                                                       plan_constraint: OutputConstraint) -> None:
     too_long = planning_request(None, max_tokens=batched.n_ctx)
-    with pytest.raises(BackendError, match="exceeds the context window"):
-        texts(batched, [planning_request(plan_constraint), too_long])
+    answers = dict(stream_completions(batched, [planning_request(plan_constraint), too_long]))
+    # that request's answer is the error; the one beside it is decoded as usual
+    assert isinstance(answers[1], ContextWindowFull) and "exceeds the context window" in str(answers[1])
+    assert isinstance(answers[0], Completion) and answers[0].text
     batch = requests(plan_constraint, 2)
     batched.reset()
     reference = texts(batched, batch)

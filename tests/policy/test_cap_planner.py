@@ -23,7 +23,8 @@ from nlap_local.policy.cap.planner import (
 )
 from nlap_local.policy.ceiling import run_row
 from nlap_local.policy.execute import PROGRAM_ERROR, PROGRAM_REJECTED, REASONS
-from nlap_local.policy.planner import Planner, PlannerConfig, make_planner
+from nlap_local.policy.planner import Planner, PlannerConfig
+from nlap_local.policy.planners import make_planner
 from nlap_local.policy.prompts import load_condition, prompt_hash
 from nlap_local.policy.rollout import run_episode
 from nlap_local.tasks import TASK_IDS, get_task
@@ -59,7 +60,7 @@ def test_the_cap_conditions_are_ours_and_take_no_nlap_modes() -> None:
 def test_cap_and_closed_loop_sweeps_load_their_models_with_room_for_their_prompts() -> None:
     from nlap_local.policy import closed_loop
     from nlap_local.policy.cap import planner as cap
-    from nlap_local.policy.prompts import context_window
+    from nlap_local.policy.planners import context_window
 
     assert context_window(["cot", "no_cot+anchored"]) is None  # the paper's prompts fit the default 4096
     assert context_window(["cot", "cap-cot"]) == cap.CONTEXT == 8192
