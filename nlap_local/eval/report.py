@@ -102,7 +102,8 @@ def outputs_table(results: Results) -> Table:
     header = ("column", "episodes", "success", "invalid output", "failure reasons (episodes)",
               "mean prompt tokens", "mean completion tokens", "tokens/s", "s/episode")
     return Table("Outputs, failures and speed", header, tuple(body),
-                 "Invalid output: the model's text held no valid plan (no_valid_plan). tokens/s: completion "
+                 "Invalid output: the model's text held no valid plan (no_valid_plan; for code as policies also "
+                 "program_rejected and program_error). tokens/s: completion "
                  "tokens over prefill + decode time. s/episode: the whole episode (describe, plan, execute).")
 
 
