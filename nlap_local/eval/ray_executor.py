@@ -105,11 +105,6 @@ class CellWorker:
             out.append(({**record, "ray_node": socket.gethostname()}, files))
         return out
 
-    def ping(self) -> str:
-        import socket
-
-        return socket.gethostname()
-
 
 def ray_records(config: SweepConfig, run_dir: Path, todo: Sequence[Cell],
                 factory: Callable[[str], Backend] | None = None,

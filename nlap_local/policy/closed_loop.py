@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 from nlap_local.backends.errors import ContextWindowFull
 from nlap_local.policy.execute import (
+    BACKEND_ERROR,
     NO_VALID_PLAN,
     NOTHING_PICKED,
     WRONG_OBJECT,
@@ -102,8 +103,6 @@ def closed_loop_outcome(episode: Episode, steps: list[StepRecord], rounds: list[
     check (judged on the actions that ran)."""
     last = rounds[-1].result.plan if rounds else None
     if not steps and last is not None and not last.valid and not last.done:
-        from nlap_local.policy.execute import BACKEND_ERROR
-
         return Outcome(False, BACKEND_ERROR if last.backend_failed else last.failure or NO_VALID_PLAN,
                        last.error or "the plan has no actions")
     ran = ParsedPlan((), tuple(s.planned for s in steps))

@@ -112,14 +112,18 @@ class Planner:
     def constraint(self, description: EpisodeDescription, task: str, step_budget: int, min_actions: int = 1,
                    history: Sequence[Any] = ()) -> OutputConstraint:
         """The per-episode constraint: our modes' rules, else the paper's strict schema."""
-        rules = self.rules(description, task, step_budget, min_actions, history)
+        return self._constraint(self.rules(description, task, step_budget, min_actions, history), description,
+                                step_budget, min_actions)
+
+    def _constraint(self, rules: PlanRules | None, description: EpisodeDescription, step_budget: int,
+                    min_actions: int = 1) -> OutputConstraint:
         return rules.constraint() if rules else make_constraint(
             PlanLimits(description.scene_ids, step_budget, min_actions), self.mode)
 
     def render(self, description: EpisodeDescription, task: str, step_budget: int) -> RenderedPrompt:
         """The system and user messages and the per-episode constraint."""
         rules = self.rules(description, task, step_budget)
-        constraint = self.constraint(description, task, step_budget)
+        constraint = self._constraint(rules, description, step_budget)
         example_task, example = self._example(task)
         system = load_template(self.condition.system_template).render(
             system_values(self.mode, self.condition, rules))
