@@ -71,32 +71,42 @@ def level_means(results: Results, column: Column, levels: Sequence[str]) -> list
     return out
 
 
-def cot_gain(results: Results, column: Column) -> str:
-    """On a cot row: cot minus no_cot success (pooled episodes) in points, with Newcombe's 95 % interval."""
-    if column.condition != "cot":
-        return ""
-    other = Column(column.model, "no_cot", column.describer)
+def difference(results: Results, column: Column, other_condition: str) -> str:
+    """`column`'s success minus `other_condition`'s for the same model and describer, pooled episodes, in points
+    with Newcombe's 95 % interval ("" when that column did not run)."""
+    other = Column(column.model, other_condition, column.describer)
     if other not in results.columns:
         return ""
     a, b = results.columns[column], results.columns[other]
     d, low, high = newcombe_difference(a.successes, a.n, b.successes, b.n)
     return f"{100 * d:+.0f} [{100 * low:+.0f}, {100 * high:+.0f}]"
+
+
+def cot_gain(results: Results, column: Column) -> str:
+    """On a cot row: cot minus no_cot."""
+    return difference(results, column, "no_cot") if column.condition == "cot" else ""
 
 
 CAP_PREFIX = "cap-"  # a code-as-policies condition is its NLaP counterpart's name behind this prefix
 
 
 def cap_gain(results: Results, column: Column) -> str:
-    """On a code-as-policies row (`cap-cot`): its success minus its NLaP counterpart's (`cot`) for the same
-    model, pooled episodes, in points with Newcombe's 95 % interval."""
+    """On a code-as-policies row (`cap-cot`, ours): it minus its NLaP counterpart (`cot`)."""
     if not column.condition.startswith(CAP_PREFIX):
         return ""
-    other = Column(column.model, column.condition[len(CAP_PREFIX):], column.describer)
-    if other not in results.columns:
+    return difference(results, column, column.condition[len(CAP_PREFIX):])
+
+
+CLOSED_MODIFIER = "closed"
+
+
+def closed_gain(results: Results, column: Column) -> str:
+    """On a closed-loop row (`cot+anchored+closed`, ours): it minus the same condition in open loop
+    (`cot+anchored`)."""
+    base, *modifiers = column.condition.split("+")
+    if CLOSED_MODIFIER not in modifiers:
         return ""
-    a, b = results.columns[column], results.columns[other]
-    d, low, high = newcombe_difference(a.successes, a.n, b.successes, b.n)
-    return f"{100 * d:+.0f} [{100 * low:+.0f}, {100 * high:+.0f}]"
+    return difference(results, column, "+".join([base, *(m for m in modifiers if m != CLOSED_MODIFIER)]))
 
 
 def leaderboard(records: Sequence[dict[str, Any]]) -> Table:
@@ -110,15 +120,17 @@ def leaderboard(records: Sequence[dict[str, Any]]) -> Table:
         known = [m for m in means if m is not None]
         overall = sum(known) / len(known) if known else 0.0
         rows.append((overall, (column.label, *("-" if m is None else percent(m) for m in means), percent(overall),
-                               cot_gain(results, column), cap_gain(results, column), str(s.n), f"{percent(s.invalid_rate)} %",
+                               cot_gain(results, column), cap_gain(results, column),
+                               closed_gain(results, column), str(s.n), f"{percent(s.invalid_rate)} %",
                                f"{s.tokens_per_second:.1f}" if s.llm_seconds else "-", f"{s.mean(s.seconds):.2f}")))
     rows.sort(key=lambda r: -r[0])
     header = ("model / condition", *(f"{lv} %" for lv in levels), "mean %", "CoT gain (pts, 95 %)",
-              "CaP - NLaP (pts, 95 %)", "episodes",
+              "CaP - NLaP (pts, 95 %)", "closed - open (pts, 95 %)", "episodes",
               "invalid output", "tokens/s", "s/episode")
     note = ("Per level: the unweighted mean of per-task success rates (the paper's average). CoT gain: cot "
             "minus no_cot over all episodes of the model, with Newcombe's hybrid score interval. CaP - NLaP: a "
-            "code-as-policies condition (ours) minus its NLaP counterpart (cap-cot minus cot), likewise.")
+            "code-as-policies condition (ours) minus its NLaP counterpart (cap-cot minus cot), likewise. closed - open: "
+            "a closed-loop condition (ours) minus the same condition in open loop (cot+closed minus cot), likewise.")
     flags = mixing(records)
     if flags:
         note += " Mixed records, compare with care: " + " | ".join(flags)

@@ -69,7 +69,8 @@ def paper_table(results: Results, title: str, level: str, rows: Sequence[PaperRo
             "results (>= 30 episodes per task), VIMA 200M and Instruct2Act as the paper quotes them.")
     if any("(ours)" in c.label for c in columns):
         note += (" Columns marked (ours) add modes the paper did not have (anchored coordinates, a matching table, "
-                 "self-consistency; docs/planner.md): they are not the paper's protocol.")
+                 "self-consistency, the closed loop: docs/planner.md; code as policies: docs/cap.md): they are not "
+                 "the paper's protocol.")
     return Table(title, ("#", "task", *(c.label for c in columns), *PAPER_COLUMNS), tuple(body), note)
 
 

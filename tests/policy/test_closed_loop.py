@@ -226,13 +226,14 @@ def test_a_closed_loop_sweep_records_its_rounds_and_is_labelled_ours(tmp_path: P
     from nlap_local.eval.sweep import SweepConfig
 
     first, second = oracle_actions()
-    script = [answer(first, second), answer(second), answer(first, second)]  # closed (2 rounds), then open
+    # closed: two rounds, each planning what is left; open: a plan that stops after the first action
+    script = [answer(first, second), answer(second), answer(first)]
     config = SweepConfig(tasks=(TASK,), levels=("L1",), episodes=1, models=(MODEL,),
                          conditions=("cot+closed", "cot"), transcripts=True)
     run_sweep(config, tmp_path, progress=False, factory=lambda model: ScriptedBackend(script, model_id=model))
     records = {r["condition"]: r for r in load_results(tmp_path)[1]}
     closed, open_ = records["cot+closed"], records["cot"]
-    assert closed["success"] and open_["success"]
+    assert closed["success"] and not open_["success"] and open_["reason"] == TASK_CHECK_FAILED
     assert closed["llm_calls"] == 2 and open_["llm_calls"] == 1 and closed["modes"]["loop"] == "closed"
     assert "loop" not in open_["modes"]
     transcript = json.loads((tmp_path / closed["transcript"]).read_text())
@@ -242,8 +243,11 @@ def test_a_closed_loop_sweep_records_its_rounds_and_is_labelled_ours(tmp_path: P
 
     shown = episode_detail(tmp_path, 0, closed)["rounds"]  # what the report's viewer lists per round
     assert [r["issues"] for r in shown] == [[], []] and shown[1]["message"] == transcript["rounds"][1]["message"]
-    labels = [row[0] for row in leaderboard(list(records.values())).rows]
-    assert f"{MODEL} cot+closed (ours)" in labels and f"{MODEL} cot" in labels
+    table = leaderboard(list(records.values()))
+    rows = {row[0]: row for row in table.rows}
+    assert f"{MODEL} cot+closed (ours)" in rows and f"{MODEL} cot" in rows
+    gain = table.header.index("closed - open (pts, 95 %)")  # closed 1 of 1, open 0 of 1
+    assert rows[f"{MODEL} cot+closed (ours)"][gain].startswith("+100 [") and rows[f"{MODEL} cot"][gain] == ""
 
 
 # ---------------------------------------------------------------------------------- the perfect text
