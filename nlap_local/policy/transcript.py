@@ -27,16 +27,20 @@ def save_run(run: EpisodeRun, folder: Path, provenance: dict[str, Any] | None = 
 
 
 def captions(run: EpisodeRun) -> list[str]:
-    """One line per frame: the start, then each action with what became of it."""
+    """One line per frame: the start, then each action with what became of it (in closed loop, each action is
+    its own round's plan; a last round that ran nothing says so)."""
     lines = [f"{run.task} {run.level} seed {run.seed}: before any action"]
     for step in run.outcome.steps:
         a = step.planned
-        lines.append(f"after action {step.index + 1}: {a.action_type} id {a.target_object_id} "
+        planned_in = f" (round {step.index + 1})" if run.rounds else ""
+        lines.append(f"after action {step.index + 1}{planned_in}: {a.action_type} id {a.target_object_id} "
                      f"({a.start.x:.0f}, {a.start.y:.0f}) -> ({a.end.x:.0f}, {a.end.y:.0f}): "
                      f"{', '.join(step.issues) or 'ok'}")
-    if lines:
-        verdict = "SUCCESS" if run.outcome.success else f"FAILED ({run.outcome.reason})"
-        lines[-1] += f" | {verdict}"
+    last = run.rounds[-1] if run.rounds else None
+    if last is not None and last.step is None:
+        lines[-1] += f" | round {len(run.rounds)}: " + ("said done" if last.result.plan.done else "no plan")
+    verdict = "SUCCESS" if run.outcome.success else f"FAILED ({run.outcome.reason})"
+    lines[-1] += f" | {verdict}"
     return lines
 
 

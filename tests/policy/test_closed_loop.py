@@ -146,6 +146,12 @@ def test_an_empty_plan_says_done_and_stops_the_loop() -> None:
     assert run.outcome.reason == TASK_CHECK_FAILED  # it stopped one action short
     assert json.loads(backend.requests[1].constraint.schema_json)["properties"]["actions"]["minItems"] == 0
     assert json.loads(backend.requests[0].constraint.schema_json)["properties"]["actions"]["minItems"] == 1
+    from nlap_local.policy.transcript import captions
+
+    # the GIF's captions: the start, the one action (its round), and the round that ran nothing
+    lines = captions(run)
+    assert len(lines) == 2 and "after action 1 (round 1)" in lines[1]
+    assert lines[1].endswith("| round 2: said done | FAILED (task_check_failed)")
 
 
 def test_an_answer_that_is_no_plan_stops_the_loop_and_is_the_reason() -> None:
