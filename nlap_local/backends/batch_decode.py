@@ -45,7 +45,10 @@ class MultiSequenceContext:
     One more sequence holds the last admitted prompt (minus its last token). A new prompt evaluates only
     what it does not share with it, in that sequence, which is then copied into the new sequence's stream.
     So the system prompt and in-context example of a sweep's episodes are evaluated once, and stay held
-    between calls, as the one-sequence path's cache does. Streams are separate (not llama.cpp's unified
+    between calls, as the one-sequence path's cache does. A finished sequence's stream keeps its prompt and
+    answer until its slot is reused, and a new prompt takes the free slot that shares most with it: when
+    that is more than the held prefix (a closed loop's next round: the conversation so far, the answer
+    included), it evaluates only the rest, in that slot. Streams are separate (not llama.cpp's unified
     cache) because attention then spans a sequence's own cells only: measured on 2 cores, a unified cache
     made a step of 8 sequences cost as much as 8 steps of one.
     """
@@ -72,6 +75,7 @@ class MultiSequenceContext:
         self._memory = llama_cpp.llama_get_memory(self._ctx)
         self._batch = llama_cpp.llama_batch_init(n_batch, 0, 1)
         self._held: list[int] = []  # the tokens the hold sequence has, in order
+        self._kept: list[list[int]] = [[] for _ in range(n_seq)]  # the tokens each slot's stream has, in order
 
     def stream(self, jobs: Iterable[Job], backend: str, model: str) -> Iterator[tuple[int, Completion | Exception]]:
         """(index in `jobs`, completion) for every job, in the order they finish (ContextWindowFull for a job
@@ -96,7 +100,8 @@ class MultiSequenceContext:
                             f"exceeds the context window ({self.n_ctx_seq}).",
                             hint="Load the backend with a larger n_ctx or lower max_tokens.")
                         continue
-                    seq = free.pop(0)
+                    seq = max(free, key=lambda q: common_prefix_length(self._kept[q], prompt[:-1]))
+                    free.remove(seq)
                     active.append(self._admit(index, seq, request, prompt, masker, TokenPicker(request.sampling)))
                 if not active:
                     return
@@ -105,8 +110,7 @@ class MultiSequenceContext:
                     if self._pick(s):
                         active.remove(s)
                         free.append(s.seq)
-                        free.sort()
-                        self._llama_cpp.llama_memory_seq_rm(self._memory, s.seq, -1, -1)
+                        free.sort()  # the stream keeps its tokens: a next round may go on from them
                         yield s.index, self._finish(s, backend, model)
         except BaseException:
             self.reset()  # half-done sequences must not be seen by the next call
@@ -115,18 +119,25 @@ class MultiSequenceContext:
     # -- admission -------------------------------------------------------------------------------------------
     def _admit(self, index: int, seq: int, request: GenerationRequest, prompt: list[int],
                masker: TokenMasker | None, picker: Any) -> _Sequence:
-        """Make the prompt (but its last token) the held prefix, evaluating what differs, and copy it into
-        the new sequence's stream; its last token is decoded with the next step's batch."""
+        """Put the prompt (but its last token) in the sequence's stream, evaluating only what neither the
+        slot's own stream nor the held prefix already has; its last token is decoded with the next step's
+        batch."""
         admitted = time.perf_counter()
         body = prompt[:-1]
-        keep = common_prefix_length(self._held, body)
-        if not self._llama_cpp.llama_memory_seq_rm(self._memory, self._hold_seq, keep, -1):
-            raise BackendError("llama.cpp could not trim the held prefix.")
-        del self._held[keep:]
-        self._decode([(t, keep + i, self._hold_seq, False) for i, t in enumerate(body[keep:])])
-        self._held.extend(body[keep:])
-        # between streams llama.cpp copies a whole sequence (the data moves before the next decode)
-        self._llama_cpp.llama_memory_seq_cp(self._memory, self._hold_seq, seq, -1, -1)
+        own, keep = common_prefix_length(self._kept[seq], body), common_prefix_length(self._held, body)
+        if own > keep:  # the slot goes on from its last request (a closed loop's next round)
+            self._trim(seq, own)
+            self._decode([(t, own + i, seq, False) for i, t in enumerate(body[own:])])
+            keep = own
+        else:
+            self._trim(self._hold_seq, keep)
+            del self._held[keep:]
+            self._decode([(t, keep + i, self._hold_seq, False) for i, t in enumerate(body[keep:])])
+            self._held.extend(body[keep:])
+            self._trim(seq, 0)
+            # between streams llama.cpp copies a whole sequence (the data moves before the next decode)
+            self._llama_cpp.llama_memory_seq_cp(self._memory, self._hold_seq, seq, -1, -1)
+        self._kept[seq] = list(body)
         collector = TextCollector(self._detokenize, request, masker)
         return _Sequence(index, seq, request, prompt, masker, collector, picker, reused=keep,
                          admitted_at=admitted, pos=len(body), pending=[prompt[-1]])
@@ -141,6 +152,7 @@ class MultiSequenceContext:
         rows = self._decode(items)
         for s, row in zip(active, rows, strict=True):
             s.pos += len(s.pending)
+            self._kept[s.seq] += s.pending
             s.logits_row = row
             s.pending = []
 
@@ -200,10 +212,16 @@ class MultiSequenceContext:
                                hint="The KV cache may be full or fragmented: run fewer sequences at once, "
                                     "or lower max_tokens.")
 
+    def _trim(self, seq: int, keep: int) -> None:
+        """Drop a sequence's KV cells from position `keep` on."""
+        if not self._llama_cpp.llama_memory_seq_rm(self._memory, seq, keep, -1):
+            raise BackendError(f"llama.cpp could not trim sequence {seq} to {keep} tokens.")
+
     def reset(self) -> None:
         """Forget every sequence's KV state, the held prefix included."""
         self._llama_cpp.llama_memory_clear(self._memory, True)
         self._held.clear()
+        self._kept = [[] for _ in range(self.n_seq)]
 
     def close(self) -> None:
         ctx, self._ctx = self._ctx, None

@@ -106,3 +106,24 @@ def test_a_too_long_request_fails_clearly_and_the_context_still_works(batched: A
     next(stream)
     stream.close()  # a caller that stops early (an error, Ctrl-C) leaves no sequence behind
     assert {i: c.text for i, c in texts(batched, batch).items()} == {i: c.text for i, c in reference.items()}
+
+
+def test_a_conversations_next_round_goes_on_from_its_slot(batched: Any, plan_constraint: OutputConstraint) -> None:
+    from dataclasses import replace
+
+    from nlap_local.backends.protocol import Message
+
+    first = planning_request(plan_constraint, SCENES[0])
+    batched.reset()
+    answered = texts(batched, [first, planning_request(plan_constraint, SCENES[1])])
+    # the next round: the conversation so far, the answer included, then new text (a closed loop's feedback)
+    follow_up = replace(first, messages=(*first.messages, Message("assistant", answered[0].text),
+                                         Message("user", "Action 1 ran. " + SCENES[1])))
+    # another request between the rounds, so the held prefix is no longer this conversation's
+    later = texts(batched, [planning_request(plan_constraint, SCENES[-1]), follow_up])
+    conversation = answered[0].prompt_tokens + answered[0].completion_tokens
+    assert later[1].prompt_tokens_reused >= conversation - 4  # only the turn's end and the new text evaluated
+    assert later[1].prompt_tokens_reused + later[1].prompt_tokens_evaluated == later[1].prompt_tokens
+    batched.reset()
+    cold = texts(batched, [follow_up])[0]
+    assert cold.prompt_tokens_reused == 0 and cold.text == later[1].text
