@@ -82,9 +82,10 @@ class RawLlama:
 
 class RawBatchLlama:
     """`n_seq` sequences in their own KV streams, driven as the kit's batch context drives them, with no kit
-    code: a free slot takes the next job at once; the part of its prompt that differs from the held one is
-    evaluated in a hold sequence and copied to the slot; each step is one `llama_decode` of one completion
-    token per running sequence, then an argmax of each row."""
+    code: a free slot takes the next job at once (the free slot whose kept stream shares most with it); the
+    part of its prompt that differs from the held one is evaluated in a hold sequence and copied to the slot,
+    or, where the slot's own stream shares more, evaluated in the slot; each step is one `llama_decode` of
+    one completion token per running sequence, then an argmax of each row."""
 
     def __init__(self, path: Path, n_ctx_seq: int, n_seq: int, n_threads: int) -> None:
         import llama_cpp
@@ -102,6 +103,7 @@ class RawBatchLlama:
         self._n_vocab = int(self._llm.n_vocab())
         self.n_seq = n_seq
         self._held: list[int] = []
+        self._kept: list[list[int]] = [[] for _ in range(n_seq)]
 
     def replay(self, jobs: list[tuple[list[int], list[int]]]) -> float:
         """Seconds for every (prompt, completion tokens) job, `n_seq` at a time (the last completion token
@@ -113,23 +115,32 @@ class RawBatchLlama:
         running: dict[int, list[int]] = {}  # slot -> [position, tokens fed, job index]
         start = time.perf_counter()
         while pending or running:
-            for slot in range(self.n_seq):
-                if slot in running or not pending:
-                    continue
+            free = [slot for slot in range(self.n_seq) if slot not in running]
+            while free and pending:
                 index, (prompt, _) = pending.pop(0)
                 body = prompt[:-1]
-                keep = common_prefix_length(self._held, body)
-                llama_cpp.llama_memory_seq_rm(self._memory, hold, keep, -1)
-                for at in range(keep, len(body), 512):
-                    self._decode([(t, at + i, hold, False) for i, t in enumerate(body[at: at + 512])])
-                self._held = list(body)
-                llama_cpp.llama_memory_seq_cp(self._memory, hold, slot, -1, -1)
+                slot = max(free, key=lambda q: common_prefix_length(self._kept[q], body))
+                free.remove(slot)
+                own, keep = common_prefix_length(self._kept[slot], body), common_prefix_length(self._held, body)
+                if own > keep:
+                    llama_cpp.llama_memory_seq_rm(self._memory, slot, own, -1)
+                    for at in range(own, len(body), 512):
+                        self._decode([(t, at + i, slot, False) for i, t in enumerate(body[at: at + 512])])
+                else:
+                    llama_cpp.llama_memory_seq_rm(self._memory, hold, keep, -1)
+                    for at in range(keep, len(body), 512):
+                        self._decode([(t, at + i, hold, False) for i, t in enumerate(body[at: at + 512])])
+                    self._held = list(body)
+                    llama_cpp.llama_memory_seq_rm(self._memory, slot, -1, -1)
+                    llama_cpp.llama_memory_seq_cp(self._memory, hold, slot, -1, -1)
+                self._kept[slot] = list(body)
                 running[slot] = [len(body), -1, index]
             items = []
             for slot, (pos, fed, index) in sorted(running.items()):
                 prompt, completion = jobs[index]
                 token = prompt[-1] if fed < 0 else completion[fed]
                 items.append((token, pos, slot, True))
+                self._kept[slot].append(token)
             self._decode(items)
             for row, slot in enumerate(sorted(running)):
                 self._argmax(row)
@@ -137,8 +148,7 @@ class RawBatchLlama:
                 state[0] += 1
                 state[1] += 1
                 if state[1] >= len(jobs[state[2]][1]) - 1:  # its last token is produced, not fed
-                    llama_cpp.llama_memory_seq_rm(self._memory, slot, -1, -1)
-                    del running[slot]
+                    del running[slot]  # the stream stays, as the kit's does
         return time.perf_counter() - start
 
     def _decode(self, items: list[tuple[int, int, int, bool]]) -> None:
