@@ -429,15 +429,15 @@ def test_limits_are_non_negative() -> None:
 @pytest.mark.parametrize(
     ("target", "raised", "rule"),
     [
-        ("_Checker.check", RuntimeError("checker bug"), "internal"),
-        ("_Checker.check", KeyError("checker bug"), "internal"),
-        ("_parse", AttributeError("parser bug"), "internal"),
-        ("_Interpreter.__init__", RuntimeError("setup bug"), "internal"),
-        ("_Interpreter._binop", RuntimeError("evaluator bug"), "internal"),
-        ("_Interpreter._binop", AttributeError("evaluator bug"), "internal"),
-        ("_Interpreter._binop", RecursionError(), "limit_depth"),
-        ("_Interpreter._binop", MemoryError(), "limit_memory"),
-        ("_Interpreter._charge", RuntimeError("accounting bug"), "internal"),
+        ("Checker.check", RuntimeError("checker bug"), "internal"),
+        ("Checker.check", KeyError("checker bug"), "internal"),
+        ("parse", AttributeError("parser bug"), "internal"),
+        ("Interpreter.__init__", RuntimeError("setup bug"), "internal"),
+        ("Interpreter._binop", RuntimeError("evaluator bug"), "internal"),
+        ("Interpreter._binop", AttributeError("evaluator bug"), "internal"),
+        ("Interpreter._binop", RecursionError(), "limit_depth"),
+        ("Interpreter._binop", MemoryError(), "limit_memory"),
+        ("Interpreter._charge", RuntimeError("accounting bug"), "internal"),
     ],
 )
 def test_bugs_of_the_sandbox_come_back_classified(
