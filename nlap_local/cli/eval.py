@@ -5,11 +5,14 @@ from __future__ import annotations
 import sys
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from nlap_local.cli.output import emit_json, json_option
+
+if TYPE_CHECKING:
+    from nlap_local.eval.sweep import SweepConfig
 
 RUNS_DIR = Path("runs")
 
@@ -128,11 +131,11 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
                                                                 (result.retried, "their model server had failed")) if n)
     click.echo(f"eval: {result.ran} episodes run{again}, {result.skipped} already done, {result.total} in the "
                f"sweep; {result.seconds / 60:.1f} min. Records: {run_dir / 'records.jsonl'}", err=True)
-    summary.update(_costs(run_dir))
+    summary.update(_costs(run_dir, config))
     if summary["prompt_tokens"]:
         click.echo(f"eval: prompt tokens evaluated {summary['prompt_tokens_evaluated']:,} of "
                    f"{summary['prompt_tokens']:,} ({summary['prompt_tokens_evaluated'] / summary['prompt_tokens']:.3f}; "
-                   "the rest reused from the previous prompt's KV state) over the sweep's model episodes; "
+                   "the rest reused from the previous prompt's KV state) over this sweep's model episodes; "
                    f"peak RSS {summary['peak_rss_mb']:.0f} MB (largest worker {summary['workers_peak_rss_mb']:.0f} MB).",
                    err=True)
     if result.backend_failures:
@@ -150,14 +153,17 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
         emit_json(summary)
 
 
-def _costs(run_dir: Path) -> dict[str, Any]:
-    """Prompt tokens over every model record of the run, and this process's peak memory."""
+def _costs(run_dir: Path, config: SweepConfig) -> dict[str, Any]:
+    """Prompt tokens over the sweep's model records, and this process's peak memory."""
     import resource
 
     from nlap_local.eval.run import store_for
     from nlap_local.eval.sweep import BASELINES
 
-    records = [r for r in store_for(run_dir).load(repair=False).records if r["model"] not in BASELINES]
+    # a run folder often holds other cells too (runs/modes: one --model/--condition at a time)
+    records = [r for r in store_for(run_dir).load(repair=False).records
+               if r["model"] not in BASELINES and r["model"] in config.models
+               and r["condition"] in config.conditions and r["describer"] in config.describers]
     total = sum(r["prompt_tokens"] for r in records)
     reused = sum(r["prompt_tokens_reused"] for r in records)
     return {"prompt_tokens": total, "prompt_tokens_evaluated": total - reused,

@@ -44,3 +44,25 @@ def test_unknown_names_are_short_errors_with_suggestions(tmp_path: Path) -> None
     assert done.returncode == 2 and "'oracle'" in done.stderr
     done = nlap("eval", "--level", "L5", "--model", "oracle", "--out", str(tmp_path / "x"))
     assert done.returncode == 2 and "L5" in done.stderr
+
+
+def test_eval_counts_prompt_tokens_of_its_own_cells_only(tmp_path: Path) -> None:
+    from nlap_local.cli.eval import _costs
+    from nlap_local.eval.sweep import SweepConfig
+
+    def record(model: str, condition: str, prompt: int, reused: int) -> str:
+        cell = {"task": "rotate", "level": "L1", "seed": 10, "model": model, "condition": condition,
+                "describer": "ground_truth", "prompt_tokens": prompt, "prompt_tokens_reused": reused}
+        return json.dumps(cell) + "\n"
+
+    # a folder that holds another model's and another condition's cells, as runs/modes does
+    (tmp_path / "records.jsonl").write_text(
+        record("qwen2.5-coder-0.5b-instruct-q4_k_m", "cot", 1000, 400)
+        + record("qwen2.5-coder-0.5b-instruct-q4_k_m", "cot+closed", 5000, 4000)
+        + record("qwen2.5-coder-1.5b-instruct-q4_k_m", "cot", 2000, 500)
+        + record("oracle", "cot", 0, 0), encoding="utf-8")
+    sweep = SweepConfig(models=("qwen2.5-coder-0.5b-instruct-q4_k_m", "oracle"), conditions=("cot",))
+    costs = _costs(tmp_path, sweep)
+    assert (costs["prompt_tokens"], costs["prompt_tokens_evaluated"]) == (1000, 600)
+    both = SweepConfig(models=sweep.models, conditions=("cot", "cot+closed"))
+    assert _costs(tmp_path, both)["prompt_tokens_evaluated"] == 600 + 1000
