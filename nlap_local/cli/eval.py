@@ -158,12 +158,12 @@ def _costs(run_dir: Path, config: SweepConfig) -> dict[str, Any]:
     import resource
 
     from nlap_local.eval.run import store_for
-    from nlap_local.eval.sweep import BASELINES
+    from nlap_local.eval.store import cell_key
+    from nlap_local.eval.sweep import BASELINES, cells
 
     # a run folder often holds other cells too (runs/modes: one --model/--condition at a time)
-    records = [r for r in store_for(run_dir).load(repair=False).records
-               if r["model"] not in BASELINES and r["model"] in config.models
-               and r["condition"] in config.conditions and r["describer"] in config.describers]
+    wanted = {cell.key for cell in cells(config) if cell.model not in BASELINES}
+    records = [r for r in store_for(run_dir).load(repair=False).records if cell_key(r) in wanted]
     total = sum(r["prompt_tokens"] for r in records)
     reused = sum(r["prompt_tokens_reused"] for r in records)
     return {"prompt_tokens": total, "prompt_tokens_evaluated": total - reused,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 
@@ -61,8 +62,9 @@ def test_eval_counts_prompt_tokens_of_its_own_cells_only(tmp_path: Path) -> None
         + record("qwen2.5-coder-0.5b-instruct-q4_k_m", "cot+closed", 5000, 4000)
         + record("qwen2.5-coder-1.5b-instruct-q4_k_m", "cot", 2000, 500)
         + record("oracle", "cot", 0, 0), encoding="utf-8")
-    sweep = SweepConfig(models=("qwen2.5-coder-0.5b-instruct-q4_k_m", "oracle"), conditions=("cot",))
+    sweep = SweepConfig(tasks=("rotate",), episodes=1, first_seed=10,
+                        models=("qwen2.5-coder-0.5b-instruct-q4_k_m", "oracle"), conditions=("cot",))
     costs = _costs(tmp_path, sweep)
     assert (costs["prompt_tokens"], costs["prompt_tokens_evaluated"]) == (1000, 600)
-    both = SweepConfig(models=sweep.models, conditions=("cot", "cot+closed"))
+    both = replace(sweep, conditions=("cot", "cot+closed"))
     assert _costs(tmp_path, both)["prompt_tokens_evaluated"] == 600 + 1000
