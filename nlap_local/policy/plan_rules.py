@@ -29,6 +29,7 @@ from nlap_local.policy.schema import (
 
 if TYPE_CHECKING:
     from nlap_local.perception.description import EpisodeDescription
+    from nlap_local.tasks.base import Task
 
 ANCHORS = ("none", "id", "point")  # free numbers; the id chosen, its point forced; the point chosen, its id forced
 MATCHINGS = ("none", "first", "after")  # no table; the table before the reasoning; after it
@@ -36,13 +37,6 @@ MATCHINGS = ("none", "first", "after")  # no table; the table before the reasoni
 BASE_PREFIXES = ("base", "bounds", "constraint")
 # Pictures of a demonstration or a definition: their objects are not on the table.
 DEMO_PREFIXES = ("demo_", "before_", "after_")
-# Tasks whose instruction moves objects no picture shows ("all objects with the same texture as ...", the
-# old neighbour, "sweep two ..."): their actions may name any object but the matched bases.
-MOVES_UNNAMED = frozenset({"same_texture", "same_shape", "manipulate_old_neighbor", "sweep_without_exceeding",
-                           "sweep_without_touching"})
-# Tasks whose destination is named in words ("into the purple swirl object"): any object's position is one.
-PLACES_UNNAMED = frozenset({"scene_understanding"})
-
 # An object this close (LLM units, ~6 cm) to a position a prompt scene or frame shows stands in the way of
 # whatever goes there: it may be named and put anywhere, to clear the spot (rearranging often needs that).
 CLEAR_RADIUS = 120
@@ -86,7 +80,7 @@ class PlanRules:
     put: tuple[tuple[int, int, int], ...] = ()
 
     @classmethod
-    def for_episode(cls, description: EpisodeDescription, task: str, primitive: str, step_budget: int, *,
+    def for_episode(cls, description: EpisodeDescription, task: Task, step_budget: int, *,
                     anchor: str, matching: str, reasoning: str, prefix_chars: int = 1200,
                     min_actions: int = 1, seen: tuple[Point, ...] = (),
                     put: tuple[tuple[int, int, int], ...] = ()) -> PlanRules:
@@ -96,8 +90,8 @@ class PlanRules:
         places = {(o.position.x, o.position.y) for image in description.prompt_images
                   if image.kind == "scene" and any(p.name == image.name for p in pictures)
                   for o in image.objects if o.position is not None}
-        return cls(anchor, matching, reasoning, primitive, step_budget, description.scene_ids, centres,
-                   tuple(sorted(places)), pictures, task in MOVES_UNNAMED, task in PLACES_UNNAMED,
+        return cls(anchor, matching, reasoning, task.primitive, step_budget, description.scene_ids, centres,
+                   tuple(sorted(places)), pictures, task.moves_unnamed, task.places_unnamed,
                    prefix_chars=prefix_chars, min_actions=min_actions, seen=seen, put=put)
 
     @property

@@ -247,7 +247,7 @@ def episode_rules(condition: Condition, mode: str, description: EpisodeDescripti
         step = past.step
         if step is not None and step.planned.action_type == "pick_and_place":
             put[step.planned.target_object_id] = (round(step.planned.end.x), round(step.planned.end.y))
-    return PlanRules.for_episode(description, task, get_task(task).primitive, step_budget, anchor=condition.anchor,
+    return PlanRules.for_episode(description, get_task(task), step_budget, anchor=condition.anchor,
                                  matching=condition.matching, reasoning=mode, prefix_chars=PREFIX_MAX_CHARS,
                                  min_actions=min_actions, seen=tuple(sorted(seen)),
                                  put=tuple((i, x, y) for i, (x, y) in sorted(put.items())))

@@ -115,6 +115,11 @@ class Task:
     must_progress: ClassVar[bool] = False
     # the oracle works through the current goals in listed order instead of farthest first
     oracle_in_order: ClassVar[bool] = False
+    # The instruction moves objects no picture shows ("all objects with the same texture as ...", the old
+    # neighbour, "sweep two ..."): our matching mode lets a plan move any object but the matched bases.
+    moves_unnamed: ClassVar[bool] = False
+    # The destination is named in words ("into the purple swirl object"): any object's position is one.
+    places_unnamed: ClassVar[bool] = False
 
     @property
     def levels(self) -> tuple[str, ...]:

@@ -40,6 +40,7 @@ class ManipulateOldNeighbor(Task):
     version = 1
     oracle_max_steps = 4
     oracle_in_order = True
+    moves_unnamed = True
     template = ("First put {dragged_obj} into {base_obj} then put the object that was previously at its "
                 "{direction} into the same {base_obj}.")
 

@@ -27,6 +27,7 @@ class SameTexture(Task):
     title = "Visual Reasoning (same texture)"
     version = 1
     oracle_max_steps = 4
+    moves_unnamed = True
     template = "Put all objects with the same texture as {base_obj} into it."
 
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:

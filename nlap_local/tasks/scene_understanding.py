@@ -30,6 +30,7 @@ class SceneUnderstanding(Task):
     version = 1
     oracle_max_steps = 3
     template = "Put the {dragged_texture} object in {scene} into the {base_texture} object."
+    places_unnamed = True
 
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
         p = draw.pools

@@ -108,6 +108,7 @@ class SweepTask(Task):
     """Shared by sweep_without_exceeding and sweep_without_touching; subclasses set the layout."""
 
     primitive = SWEEP
+    moves_unnamed = True
     verb: str
     distractor_spread: float
     rect_size: tuple[float, float]

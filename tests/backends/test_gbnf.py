@@ -53,10 +53,11 @@ def test_prefix_items_come_first_then_items_within_the_bounds() -> None:
 
 def test_the_first_stage_of_our_modes_converts_for_a_server() -> None:
     from nlap_local.policy.plan_rules import PlanRules
+    from nlap_local.tasks import get_task
     from tests.policy.helpers import load_fixture
 
     description, budget = load_fixture("visual_manipulation")
-    rules = PlanRules.for_episode(description, "visual_manipulation", "pick_and_place", budget, anchor="id",
+    rules = PlanRules.for_episode(description, get_task("visual_manipulation"), budget, anchor="id",
                                   matching="first", reasoning="field")
     grammar = schema_to_gbnf(rules.constraint().schema)
     assert '"\\"matching\\": "' in grammar and '"\\"dragged_obj_1\\": "' in grammar

@@ -21,7 +21,7 @@ TABLE = '{"matching": {"dragged_obj": 4, "base_obj_1": 5, "base_obj_2": 10}, '
 
 def rules(anchor: str = "id", matching: str = "first") -> PlanRules:
     description, budget = load_fixture(TASK)
-    return PlanRules.for_episode(description, TASK, get_task(TASK).primitive, budget, anchor=anchor,
+    return PlanRules.for_episode(description, get_task(TASK), budget, anchor=anchor,
                                  matching=matching, reasoning="field")
 
 

@@ -29,7 +29,7 @@ MODES = ("zero_shot+anchored", "zero_shot+anchored-point", "zero_shot+matching",
 
 def rules_for(task: str, anchor: str = "id", matching: str = "none", reasoning: str = "field") -> PlanRules:
     description, budget = load_fixture(task)
-    return PlanRules.for_episode(description, task, get_task(task).primitive, budget, anchor=anchor,
+    return PlanRules.for_episode(description, get_task(task), budget, anchor=anchor,
                                  matching=matching, reasoning=reasoning)
 
 
