@@ -119,17 +119,14 @@ class RawBatchLlama:
             while free and pending:
                 index, (prompt, _) = pending.pop(0)
                 body = prompt[:-1]
-                slot = max(free, key=lambda q: common_prefix_length(self._kept[q], body))
+                shared = {q: common_prefix_length(self._kept[q], body) for q in free}
+                slot = max(free, key=shared.__getitem__)
                 free.remove(slot)
-                own, keep = common_prefix_length(self._kept[slot], body), common_prefix_length(self._held, body)
+                own, keep = shared[slot], common_prefix_length(self._held, body)
                 if own > keep:
-                    llama_cpp.llama_memory_seq_rm(self._memory, slot, own, -1)
-                    for at in range(own, len(body), 512):
-                        self._decode([(t, at + i, slot, False) for i, t in enumerate(body[at: at + 512])])
+                    self._evaluate(body, own, slot)
                 else:
-                    llama_cpp.llama_memory_seq_rm(self._memory, hold, keep, -1)
-                    for at in range(keep, len(body), 512):
-                        self._decode([(t, at + i, hold, False) for i, t in enumerate(body[at: at + 512])])
+                    self._evaluate(body, keep, hold)
                     self._held = list(body)
                     llama_cpp.llama_memory_seq_rm(self._memory, slot, -1, -1)
                     llama_cpp.llama_memory_seq_cp(self._memory, hold, slot, -1, -1)
@@ -150,6 +147,12 @@ class RawBatchLlama:
                 if state[1] >= len(jobs[state[2]][1]) - 1:  # its last token is produced, not fed
                     del running[slot]  # the stream stays, as the kit's does
         return time.perf_counter() - start
+
+    def _evaluate(self, tokens: list[int], start: int, seq: int) -> None:
+        """Evaluate `tokens[start:]` into sequence `seq`, dropping what it held from `start` on."""
+        self._llama_cpp.llama_memory_seq_rm(self._memory, seq, start, -1)
+        for at in range(start, len(tokens), 512):
+            self._decode([(t, at + i, seq, False) for i, t in enumerate(tokens[at: at + 512])])
 
     def _decode(self, items: list[tuple[int, int, int, bool]]) -> None:
         llama_cpp, batch = self._llama_cpp, self._batch
