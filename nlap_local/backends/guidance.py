@@ -144,6 +144,14 @@ class TokenMasker:
                 return forced[: i + 1]
         return forced
 
+    def tokens_of(self, text: str) -> list[int]:
+        """`text` in this masker's vocabulary, as the model would write it."""
+        return list(self._tokenizer.tokenize_str(text))
+
+    def text_of(self, tokens: list[int]) -> str:
+        """The text of `tokens` in this masker's vocabulary."""
+        return str(self._tokenizer.decode_str(tokens))
+
     @property
     def done(self) -> bool:
         """The grammar is complete and admits nothing but end-of-sequence."""

@@ -67,7 +67,7 @@ class TransformersBackend:
         self.chat_format = chat_format
         self._eos = self._eos_ids(transformers)
         self._lltokenizer: Any = None
-        self._maskers = MaskerCache(self._build_masker)
+        self._maskers = MaskerCache(self.build_masker)
         self._fed: list[int] = []  # tokens whose keys/values are in self._cache
         self._cache: Any = None
 
@@ -101,7 +101,8 @@ class TransformersBackend:
             ids.add(self._tokenizer.convert_tokens_to_ids(self.chat_format.eos_token))
         return {i for i in ids if isinstance(i, int) and i >= 0}
 
-    def _build_masker(self, constraint: OutputConstraint) -> TokenMasker:
+    def build_masker(self, constraint: OutputConstraint) -> TokenMasker:
+        """A fresh masker of `constraint` on this model's vocabulary (requests take cached ones)."""
         if self._lltokenizer is None:
             import llguidance.hf
 

@@ -67,7 +67,7 @@ class LlamaCppBackend:
         self.n_vocab = int(self._llm.n_vocab())
         self.chat_format: ChatFormat = _chat_format(self._llm, entry, path, options.chat_template)
         self._lltokenizer: Any = None  # built on first constrained request (~0.3-1 s), then kept
-        self._maskers = MaskerCache(self._build_masker)
+        self._maskers = MaskerCache(self.build_masker)
         self.sequences = options.sequences
         self._seq_ctx = options.context(entry.context_length)  # KV cells of each batched sequence
         self._multi: MultiSequenceContext | None = None  # created by the first generate_stream
@@ -79,7 +79,8 @@ class LlamaCppBackend:
 
         return cls(entry, require_cached(entry), options)
 
-    def _build_masker(self, constraint: OutputConstraint) -> TokenMasker:
+    def build_masker(self, constraint: OutputConstraint) -> TokenMasker:
+        """A fresh masker of `constraint` on this model's vocabulary (requests take cached ones)."""
         if self._lltokenizer is None:
             import warnings
 

@@ -27,14 +27,14 @@ def rules(anchor: str = "id", matching: str = "first") -> PlanRules:
 
 def fed(backend: Any, text: str, plan_rules: PlanRules) -> Any:
     """A masker of the rules' constraint that has taken `text` token by token, as decoding would."""
-    masker = backend._build_masker(plan_rules.constraint())
-    for token in masker._tokenizer.tokenize_str(text):
+    masker = backend.build_masker(plan_rules.constraint())
+    for token in masker.tokens_of(text):
         masker.consume(token)
     return masker
 
 
 def allows(backend: Any, masker: Any, piece: str) -> bool:
-    token = masker._tokenizer.tokenize_str(piece)
+    token = masker.tokens_of(piece)
     assert len(token) == 1, piece
     return bool(masker.allowed()[token[0]])
 
@@ -51,7 +51,7 @@ def test_the_grammar_switches_when_the_table_closes_and_refuses_a_base(llama_bac
 def test_a_named_object_forces_its_centre(llama_backend: Any) -> None:
     masker = fed(llama_backend, TABLE + '"reasoning": ["a"], "actions": [{"action_type": "pick_and_place", '
                  '"target_object_id": 4, "rotation": 0, ', rules())
-    forced = masker._tokenizer.decode_str(masker.forced_tokens())
+    forced = masker.text_of(masker.forced_tokens())
     assert forced.startswith('"from": {"x": 540, "y": 233}')
 
 
@@ -60,7 +60,7 @@ def test_a_second_pick_is_forced_to_start_where_the_first_put_the_object(llama_b
             '"from": {"x": 540, "y": 233}, "to": {"x": 1534, "y": 562}}'
     masker = fed(llama_backend, TABLE + '"reasoning": ["a"], "actions": [' + first +
                  ', {"action_type": "pick_and_place", "target_object_id": 4, "rotation": 0, ', rules())
-    forced = masker._tokenizer.decode_str(masker.forced_tokens())
+    forced = masker.text_of(masker.forced_tokens())
     assert forced.startswith('"from": {"x": 1534, "y": 562}')
 
 
