@@ -11,7 +11,7 @@ SMALL_MODEL ?= qwen2.5-coder-0.5b-instruct-q4_k_m
 export CMAKE_ARGS ?= $(shell sh scripts/llama-cmake-args)
 PIP    := $(BIN)/python -m pip --disable-pip-version-check
 # The benchmarks `make bench` runs (`nlap bench all --only NAME` for each; empty: all of them).
-BENCHES ?= sim backends episode throughput reuse fuzz
+BENCHES ?= sim backends episode throughput reuse stages fuzz
 
 .PHONY: help test reproduce-small reproduce lint bench golden clean-venv
 

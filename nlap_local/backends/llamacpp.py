@@ -227,6 +227,18 @@ class LlamaTokenizer:
         """The same tokens LlamaCppBackend.tokenize_prompt gives."""
         return _prompt_tokens(self._llm, self.chat_format, request)
 
+    def guidance_tokenizer(self) -> Any:
+        """The vocabulary as llguidance's tokenizer (what the backend's grammars compile against)."""
+        import warnings
+
+        require_llguidance("llama")  # the install hint, before the submodule import fails bare
+        from llguidance.llamacpp import lltokenizer_from_vocab
+
+        vocab = _require_llama().llama_model_get_vocab(self._llm.model)
+        with warnings.catch_warnings():  # it calls a deprecated llama_cpp accessor once per token
+            warnings.simplefilter("ignore", DeprecationWarning)
+            return lltokenizer_from_vocab(vocab, n_vocab=int(self._llm.n_vocab()))
+
     def close(self) -> None:
         self._llm.close()
 

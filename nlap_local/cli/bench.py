@@ -11,6 +11,7 @@ BENCHMARKS: dict[str, str] = {"sim": "nlap_local.cli.sim:bench_sim", "backends":
                               "episode": "nlap_local.cli.bench_episode:bench_episode",
                               "throughput": "nlap_local.cli.bench_throughput:bench_throughput",
                               "reuse": "nlap_local.cli.bench_reuse:bench_reuse",
+                              "stages": "nlap_local.cli.bench_stages:bench_stages",
                               "viewer": "nlap_local.cli.bench_viewer:bench_viewer",
                               "all": "nlap_local.cli.bench_all:bench_all"}
 

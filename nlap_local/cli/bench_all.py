@@ -25,13 +25,14 @@ PLAN: list[tuple[str, list[str]]] = [
     ("episode", ["--no-fast-forward", "--episodes", "4", "--repeats", "2"]),
     ("throughput", ["--parallel", "1,8", "--save", "runs/bench-throughput"]),  # ~40 min; saved results are reused
     ("reuse", []),
+    ("stages", []),
     ("fuzz", []),
 ]
 
 
 @click.command("all")
 @click.option("--only", multiple=True, help="Run only these benchmarks (repeatable): sim, backends, episode, throughput, reuse, "
-                                         "fuzz.")
+                                         "stages, fuzz.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=Path("BENCHMARKS.md"),
               show_default=True, help="The markdown file to write (rewritten after each benchmark).")
 def bench_all(only: tuple[str, ...], out: Path) -> None:
@@ -58,7 +59,9 @@ def bench_all(only: tuple[str, ...], out: Path) -> None:
             f"Failed with exit code {done.returncode}; its messages are on the terminal that ran it.\n\n"
             + done.stdout.strip())
         failed += done.returncode != 0
-        sections[shlex.join(command)] = f"## `{shlex.join(command)}`\n\n{body}\n\n_{seconds:.0f} s._\n"
+        machine = _machine()
+        sections[shlex.join(command)] = (f"## `{shlex.join(command)}`\n\n{body}\n\n"
+                                         f"_{seconds:.0f} s; {machine['date']}, {machine['nlap-local']}._\n")
         out.write_text(_document(_in_plan_order({**kept, **sections})), encoding="utf-8")
     note(f"bench all: wrote {out} ({len(plan) - failed} of {len(plan)} benchmarks succeeded)")
     if failed:
@@ -85,8 +88,8 @@ def _document(sections: list[str]) -> str:
               "nothing else running. Re-run any section with its command. Timings on shared machines are noisy:",
               "each benchmark reports medians over repetitions.", "", "| machine | |", "|---|---|"]
     header += [f"| {key} | {value} |" for key, value in _machine().items()]
-    header += ["", "Each section ends with the seconds it took; `nlap bench all --only NAME` reruns one benchmark and",
-               "keeps the other sections (the machine table is rewritten).", ""]
+    header += ["", "Each section ends with the seconds it took, when it ran and on which revision; `nlap bench all",
+               "--only NAME` reruns one benchmark and keeps the other sections (the machine table is rewritten).", ""]
     return "\n".join(header) + "\n" + "\n".join(sections)
 
 

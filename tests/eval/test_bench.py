@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -122,6 +123,8 @@ def test_bench_all_writes_machine_commands_and_tables(tmp_path: Path) -> None:
     text = out.read_text()
     assert "| nproc | " in text and "| CPU | " in text
     assert "## `nlap bench sim`" in text and "| build + both renders |" in text and "stale" not in text
+    sim = text[text.index("bench sim`"):text.index("## `nlap bench fuzz`")]
+    assert re.search(r"_\d+ s; \d{4}-\d\d-\d\d \d\d:\d\d UTC, [\d.]+ \(\w+", sim)  # when and at which revision
     # --only replaces its own section and keeps the others, in `make bench` order
     assert "an earlier fuzz table" in text and text.index("bench sim`") < text.index("bench fuzz`")
     bad = nlap("bench", "all", "--only", "nope")
@@ -131,3 +134,24 @@ def test_bench_all_writes_machine_commands_and_tables(tmp_path: Path) -> None:
 def test_markdown_table_escapes_pipes() -> None:
     assert markdown_table("T", ["a", "b"], [["x|y", None]]).splitlines() == ["**T**", "", "| a | b |", "|---|---|",
                                                                              "| x\\|y |  |"]
+
+
+def test_bench_stages_catches_every_perfect_answer_up_through_each_stage(default_model: ModelEntry) -> None:
+    from nlap_local.tasks import TASK_IDS
+
+    done = nlap("bench", "stages", "--model", default_model.id, "--seeds", "1", "--json")
+    assert done.returncode == 0, done.stderr  # a stage that refused a perfect answer would fail the run
+    result = json.loads(done.stdout)
+    stages = {a["task"]: len(a["compile_ms"]) for a in result["answers"]}
+    assert sorted(stages) == sorted(TASK_IDS)
+    assert all(len(a["replay_ms"]) == len(a["compile_ms"]) and a["first_ms"] > 0 for a in result["answers"])
+    assert min(stages.values()) >= 2  # the table closes, then the action: each tightens the grammar
+    assert stages["rearrange_then_restore"] > stages["visual_manipulation"]  # more actions, more stages
+    assert result["summary"]["stage_count"] == sum(stages.values())
+
+
+def test_bench_stages_refuses_a_condition_whose_grammar_has_one_stage() -> None:
+    done = nlap("bench", "stages", "--condition", "cot", "--tasks", "rotate")
+    assert done.returncode == 2 and "none of our staged modes" in done.stderr
+    closed = nlap("bench", "stages", "--condition", "cot+anchored+closed", "--tasks", "rotate")
+    assert closed.returncode == 2 and "not a one-shot NLaP plan" in closed.stderr
