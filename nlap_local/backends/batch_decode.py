@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from nlap_local.backends.decode_loop import StepResult, TextCollector, finish_completion
-from nlap_local.backends.errors import BackendError, ContextWindowFull
+from nlap_local.backends.errors import CONTEXT_HINT, BackendError, ContextWindowFull
 from nlap_local.backends.guidance import TokenMasker
 from nlap_local.backends.protocol import Completion, GenerationRequest, common_prefix_length
 
@@ -98,7 +98,7 @@ class MultiSequenceContext:
                         yield index, ContextWindowFull(
                             f"The prompt ({len(prompt)} tokens) plus max_tokens ({request.sampling.max_tokens}) "
                             f"exceeds the context window ({self.n_ctx_seq}).",
-                            hint="Load the backend with a larger n_ctx or lower max_tokens.")
+                            hint=CONTEXT_HINT)
                         continue
                     seq = max(free, key=lambda q: common_prefix_length(self._kept[q], prompt[:-1]))
                     free.remove(seq)

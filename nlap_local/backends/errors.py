@@ -28,6 +28,10 @@ class ContextWindowFull(BackendError):
     conversation ends its episode on it; elsewhere it is a setting to change)."""
 
 
+CONTEXT_HINT = ("Load a larger context window (`n_ctx` in the sweep file, `nlap eval --n-ctx N`, or "
+                "LocalOptions(n_ctx=N) from code; never past the model's own), or lower max_tokens.")
+
+
 class HttpBackendError(BackendError):
     """An OpenAI-compatible server that failed; `kind` says how, so callers can classify it.
 

@@ -13,7 +13,7 @@ from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.chat import ChatFormat, chat_format_for
 from nlap_local.backends.constraint import OutputConstraint
 from nlap_local.backends.decode_loop import StepResult, TextCollector, finish_completion
-from nlap_local.backends.errors import BackendError, ContextWindowFull
+from nlap_local.backends.errors import CONTEXT_HINT, BackendError, ContextWindowFull
 from nlap_local.backends.guidance import MaskerCache, TokenMasker, require_llguidance
 from nlap_local.backends.options import LocalOptions
 from nlap_local.backends.protocol import (
@@ -107,7 +107,7 @@ class LlamaCppBackend:
         if len(prompt) + request.sampling.max_tokens > self.n_ctx:
             raise ContextWindowFull(f"The prompt ({len(prompt)} tokens) plus max_tokens "
                                     f"({request.sampling.max_tokens}) exceeds the context window ({self.n_ctx}).",
-                                    hint="Load the backend with a larger n_ctx or lower max_tokens.")
+                                    hint=CONTEXT_HINT)
         picker = TokenPicker(request.sampling)
         collector = TextCollector(lambda ids: self._llm.detokenize(ids), request, masker)
         start = time.perf_counter()

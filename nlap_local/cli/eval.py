@@ -75,6 +75,10 @@ def _default_out(config: Any) -> Path:
 @click.option("--parallel", type=click.IntRange(1, 64), default=None,
               help="Model episodes in flight: llama.cpp decodes their LLM calls together in one context "
                    "(default 1: one after another).")
+@click.option("--n-ctx", "n_ctx", type=click.IntRange(256, 131072), default=None,
+              help="Context window of a local backend, per sequence, in tokens (default: min(model's, 4096), more "
+                   "for closed loops and programs; never past the model's own). Raise it when a prompt plus "
+                   "max_tokens does not fit.")
 @click.option("--workers", type=click.IntRange(1, 64), default=None,
               help="Processes for the oracle/random/perfect-text baselines (models always run in one).")
 @click.option("--executor", type=click.Choice(["local", "ray"]), default=None,
@@ -101,7 +105,7 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
                  episodes: int | None, first_seed: int | None, models: tuple[str, ...],
                  conditions: tuple[str, ...], describers: tuple[str, ...], backend: str | None,
                  max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
-                 sampling_seed: int | None, parallel: int | None, workers: int | None, executor: str | None,
+                 sampling_seed: int | None, parallel: int | None, n_ctx: int | None, workers: int | None, executor: str | None,
                  address: str | None, transcripts: bool | None, gifs: bool | None,
                  out: Path | None, rerun_changed: bool, retry_errors: bool, make_report: bool, quiet: bool,
                  as_json: bool) -> None:
@@ -117,7 +121,7 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
     flags = {"tasks": _split(tasks), "levels": _split(levels), "episodes": episodes, "first_seed": first_seed,
              "models": _split(models), "conditions": _split(conditions), "describers": _split(describers),
              "backend": backend, "max_tokens": max_tokens, "temperature": temperature, "top_p": top_p,
-             "top_k": top_k, "sampling_seed": sampling_seed, "parallel": parallel, "workers": workers,
+             "top_k": top_k, "sampling_seed": sampling_seed, "parallel": parallel, "n_ctx": n_ctx, "workers": workers,
              "executor": executor, "address": address, "transcripts": transcripts,
              "gifs": gifs}
     config, run_dir = _config(config_path, resume, flags)

@@ -50,6 +50,8 @@ class Fingerprints:
                                           cell.task)})
         if self.config.parallel > 1:  # batched matrix products may round differently (measured: docs/eval.md)
             out["parallel"] = self.config.parallel
+        if self.config.n_ctx is not None:  # the KV buffer's size may change how attention rounds
+            out["n_ctx"] = self.config.n_ctx
         return out
 
     def of(self, cell: Cell) -> str:

@@ -170,7 +170,7 @@ class PlannerCells:
             from nlap_local.backends.options import LocalOptions
             from nlap_local.policy.planners import context_window
 
-            window = context_window([c for c in self.config.conditions if c != NO_CONDITION])
+            window = self.config.n_ctx or context_window([c for c in self.config.conditions if c != NO_CONDITION])
             options = LocalOptions(sequences=self.config.parallel, n_ctx=window)
             self._backend = (self.factory(cell.model) if self.factory
                              else load_backend(cell.model, self.config.backend, options=options))

@@ -22,8 +22,9 @@ NO_CONDITION = "-"  # baselines ignore the prompt condition; one cell per episod
 TASK_SETS = ("paper", "all")
 LEVEL_CHOICES = ("paper", "all", "L1", "L2", "L3", "L4")
 SWEEP_KEYS = ("name", "tasks", "levels", "episodes", "first_seed", "models", "conditions", "describers",
-              "backend", "decoding", "max_tokens", "parallel", "workers", "transcripts", "gifs", "executor",
+              "backend", "decoding", "max_tokens", "parallel", "n_ctx", "workers", "transcripts", "gifs", "executor",
               "address")
+N_CTX_RANGE = (256, 131072)  # a context window in tokens; a model's own window caps it when it loads
 EXECUTORS = ("local", "ray")  # where model episodes run: this process, or a Ray cluster (eval.ray_executor)
 
 
@@ -48,6 +49,7 @@ class SweepConfig:
     top_k: int | None = None
     sampling_seed: int | None = None
     parallel: int = 1  # model episodes in flight: their LLM calls decoded together (llama.cpp) or concurrent (HTTP)
+    n_ctx: int | None = None  # a local backend's context window per sequence (None: what the conditions need)
     workers: int = 2  # processes for the baselines (measured: 2 halve their time on 2 cores); models use one
     transcripts: bool = True  # one JSON transcript per model episode (prompt, output, steps)
     gifs: bool = False  # top-view GIFs for the transcripts (costs a render per action)
@@ -73,7 +75,9 @@ class SweepConfig:
                 "temperature": self.temperature, "top_p": self.top_p, "top_k": self.top_k,
                 "sampling_seed": self.sampling_seed, "parallel": self.parallel, "workers": self.workers,
                 "transcripts": self.transcripts,
-                "gifs": self.gifs, "executor": self.executor, "address": self.address}
+                "gifs": self.gifs, "executor": self.executor, "address": self.address,
+                # only when set: a flags-only sweep's folder is named by this dict's hash, and older ones resume
+                **({"n_ctx": self.n_ctx} if self.n_ctx is not None else {})}
 
 
 @dataclass(frozen=True)
@@ -145,6 +149,8 @@ def validate(config: SweepConfig) -> SweepConfig:
         raise ConfigError(f"workers must be at least 1, not {config.workers}.")
     if not 1 <= config.parallel <= 64:
         raise ConfigError(f"parallel must be 1 .. 64, not {config.parallel}.")
+    if config.n_ctx is not None and not N_CTX_RANGE[0] <= config.n_ctx <= N_CTX_RANGE[1]:
+        raise ConfigError(f"n_ctx must be {N_CTX_RANGE[0]} .. {N_CTX_RANGE[1]}, not {config.n_ctx}.")
     if config.executor not in EXECUTORS:
         raise unknown_name("executor", config.executor, EXECUTORS)
     if config.address is not None and config.executor != "ray":
@@ -226,6 +232,7 @@ def load_sweep(path: Path) -> SweepConfig:
             models=names("models", base.models), conditions=names("conditions", base.conditions),
             describers=names("describers", base.describers), backend=reader.get("backend", str, None),
             workers=count("workers", base.workers, 1), parallel=count("parallel", base.parallel, 1),
+            n_ctx=reader.get("n_ctx", int, None),
             transcripts=reader.get("transcripts", bool, True),
             gifs=reader.get("gifs", bool, False), executor=reader.get("executor", str, "local"),
             address=reader.get("address", str, None), name=reader.get("name", str, path.stem), source=str(path),

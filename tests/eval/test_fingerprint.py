@@ -113,6 +113,9 @@ def test_settings_that_do_not_change_outputs_do_not_change_the_fingerprint() -> 
     model_cell = next(c for c in cells(base) if c.model == MODEL)
     lines = changes(Fingerprints(base).settings(model_cell), Fingerprints(hotter).settings(model_cell))
     assert lines == ["decoding.seed: 0 -> 3", "decoding.temperature: 0.0 -> 0.7"]
+    wider = sweep(n_ctx=8192)  # a larger KV buffer may round attention differently: a model cell's setting
+    assert changes(Fingerprints(base).settings(model_cell), Fingerprints(wider).settings(model_cell)) == [
+        "n_ctx: (unset) -> 8192"]
 
 
 def test_the_store_keeps_the_last_record_of_a_cell_in_first_seen_order(tmp_path: Path) -> None:

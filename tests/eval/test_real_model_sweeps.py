@@ -116,3 +116,18 @@ def test_sigkill_with_two_llm_calls_in_flight_then_restart_ends_with_one_record_
     assert done.returncode == 0, done.stderr
     loaded = RecordStore(records).load()
     assert len(loaded.records) == 2 == len({cell_key(r) for r in loaded.records}) and loaded.duplicates == 0
+
+
+def test_a_prompt_the_window_cannot_hold_names_the_setting_and_a_wider_window_runs_it(default_model: ModelEntry,
+                                                                                       tmp_path: Path) -> None:
+    args = [sys.executable, "-m", "nlap_local", "eval", "--model", default_model.id, "--tasks", "rotate",
+            "--episodes", "1", "--condition", "zero_shot", "--max-tokens", "16", "--no-report", "--quiet"]
+    narrow = subprocess.run([*args, "--n-ctx", "256", "--out", str(tmp_path / "narrow")], capture_output=True,
+                            text=True, timeout=300, check=False)
+    assert narrow.returncode != 0 and "exceeds the context window (256)" in narrow.stderr
+    assert "--n-ctx" in narrow.stderr
+    wide = subprocess.run([*args, "--n-ctx", "2048", "--out", str(tmp_path / "wide")], capture_output=True,
+                          text=True, timeout=300, check=False)
+    assert wide.returncode == 0, wide.stderr
+    [record] = RecordStore(tmp_path / "wide" / "records.jsonl").load().records
+    assert record["settings"]["n_ctx"] == 2048 and record["reason"] != "backend_error"

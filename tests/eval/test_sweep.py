@@ -107,3 +107,11 @@ def test_a_minimal_file_takes_the_defaults(tmp_path: Path) -> None:
     assert config.tasks == ("rotate", "novel_noun") and config.models == ("oracle",)
     assert list(config.seeds) == [0, 1, 2, 3] and config.name == "sweep"
     assert len(cells(config)) == 8
+
+
+def test_a_context_window_is_a_checked_setting_saved_only_when_given(tmp_path: Path) -> None:
+    config = load_sweep(write(tmp_path, 'models = "oracle"\nn_ctx = 8192\n'))
+    assert config.n_ctx == 8192 and config.to_dict()["n_ctx"] == 8192
+    assert "n_ctx" not in SweepConfig().to_dict()  # flags-only folders are named by this dict's hash
+    with pytest.raises(ConfigError, match=r"n_ctx must be 256 \.\. 131072, not 100"):
+        load_sweep(write(tmp_path, 'models = "oracle"\nn_ctx = 100\n'))
