@@ -47,6 +47,12 @@ def compile_matcher(llg: Any, tokenizer: Any, constraint: OutputConstraint) -> A
     return matcher
 
 
+def catch_up(matcher: Any, tokens: list[int]) -> bool:
+    """Feed `tokens` to a fresh matcher; whether it took them all (llguidance returns True or a count)."""
+    taken = matcher.consume_tokens(tokens)
+    return not (taken is False or (not isinstance(taken, bool) and taken != len(tokens)) or matcher.is_error())
+
+
 class TokenMasker:
     """One llguidance matcher per compiled constraint, reset per request, with a reusable mask buffer.
 
@@ -126,8 +132,7 @@ class TokenMasker:
             while len(self._stage_cache) > 256:
                 self._stage_cache.pop(next(iter(self._stage_cache)))
         matcher = pristine.deep_copy()
-        taken = matcher.consume_tokens(self._tokens)  # True or a count, by llguidance version
-        if taken is False or (not isinstance(taken, bool) and taken != len(self._tokens)) or matcher.is_error():
+        if not catch_up(matcher, self._tokens):
             raise BackendError(f"The staged constraint '{stage.name}' refuses the text written so far "
                                f"({self._text[-80:]!r}): {matcher.get_error()}")
         self.matcher, self._stage = matcher, stage

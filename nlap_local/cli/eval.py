@@ -105,8 +105,8 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
                  episodes: int | None, first_seed: int | None, models: tuple[str, ...],
                  conditions: tuple[str, ...], describers: tuple[str, ...], backend: str | None,
                  max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
-                 sampling_seed: int | None, parallel: int | None, n_ctx: int | None, workers: int | None, executor: str | None,
-                 address: str | None, transcripts: bool | None, gifs: bool | None,
+                 sampling_seed: int | None, parallel: int | None, n_ctx: int | None, workers: int | None,
+                 executor: str | None, address: str | None, transcripts: bool | None, gifs: bool | None,
                  out: Path | None, rerun_changed: bool, retry_errors: bool, make_report: bool, quiet: bool,
                  as_json: bool) -> None:
     """Run a sweep: tasks x levels x episodes x models x conditions x describers, resumable.
@@ -121,8 +121,8 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
     flags = {"tasks": _split(tasks), "levels": _split(levels), "episodes": episodes, "first_seed": first_seed,
              "models": _split(models), "conditions": _split(conditions), "describers": _split(describers),
              "backend": backend, "max_tokens": max_tokens, "temperature": temperature, "top_p": top_p,
-             "top_k": top_k, "sampling_seed": sampling_seed, "parallel": parallel, "n_ctx": n_ctx, "workers": workers,
-             "executor": executor, "address": address, "transcripts": transcripts,
+             "top_k": top_k, "sampling_seed": sampling_seed, "parallel": parallel, "n_ctx": n_ctx,
+             "workers": workers, "executor": executor, "address": address, "transcripts": transcripts,
              "gifs": gifs}
     config, run_dir = _config(config_path, resume, flags)
     run_dir = run_dir or out or _default_out(config)

@@ -59,7 +59,7 @@ def answer_cost(llg: Any, tokenizer: Any, task: str, seed: int, rules: Any, text
     the first constraint compiled; at each token that closes a JSON object, a new stage compiled and its
     matcher caught up with every token so far. Compiling is timed fresh: a sweep's cache hides repeats."""
     from nlap_local.backends.errors import BackendError
-    from nlap_local.backends.guidance import compile_matcher
+    from nlap_local.backends.guidance import catch_up, compile_matcher
 
     tokens = list(tokenizer.tokenize_str(text))
     clock = time.perf_counter()
@@ -77,10 +77,10 @@ def answer_cost(llg: Any, tokenizer: Any, task: str, seed: int, rules: Any, text
         clock = time.perf_counter()
         matcher = compile_matcher(llg, tokenizer, stage)
         built = time.perf_counter()
-        taken = matcher.consume_tokens(tokens[:end])
+        took_all = catch_up(matcher, tokens[:end])
         replayed.append(1000 * (time.perf_counter() - built))
         compiled.append(1000 * (built - clock))
-        if taken is False or (not isinstance(taken, bool) and taken != end) or matcher.is_error():
+        if not took_all:
             raise BackendError(f"{task} seed {seed}: stage '{stage.name}' refuses the perfect answer so far: "
                                f"{matcher.get_error()}")
     return AnswerCost(task, seed, len(tokens), first, tuple(compiled), tuple(replayed))
