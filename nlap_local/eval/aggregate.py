@@ -40,6 +40,9 @@ class Stats:
     n: int = 0
     successes: int = 0
     invalid: int = 0  # episodes whose output held no valid plan
+    # successes reached before the plan's last action: success is checked after every step, so a plan that
+    # cycles through the few destinations a grammar allows can succeed by enumeration (README, "Our modes")
+    early_successes: int = 0
     reasons: Counter[str] = field(default_factory=Counter)
     prompt_tokens: int = 0
     completion_tokens: int = 0
@@ -50,6 +53,7 @@ class Stats:
         self.n += 1
         self.successes += bool(record.get("success"))
         self.invalid += not record.get("valid_plan", True)
+        self.early_successes += solved_early(record)
         if not record.get("success"):
             self.reasons[str(record.get("reason") or "unknown")] += 1
         self.prompt_tokens += int(record.get("prompt_tokens") or 0)
@@ -113,6 +117,12 @@ def aggregate(records: Iterable[Mapping[str, Any]]) -> Results:
         results.cells.setdefault(key, Stats()).add(record)
         results.columns.setdefault(column, Stats()).add(record)
     return results
+
+
+def solved_early(record: Mapping[str, Any]) -> bool:
+    """Whether the episode succeeded before its plan's last action ran."""
+    planned = len((record.get("plan") or {}).get("actions") or ())
+    return bool(record.get("success")) and int(record.get("steps") or 0) < planned
 
 
 def is_ours(condition: str) -> bool:

@@ -22,7 +22,7 @@ from nlap_local.eval.table import Table
 
 PLACEMENT_LEVEL, NOVEL_LEVEL = "L1", "L4"
 CSV_FIELDS = ("task", "level", "model", "condition", "describer", "episodes", "successes", "success_rate",
-              "ci_low", "ci_high", "invalid_outputs", "invalid_rate", "mean_prompt_tokens",
+              "ci_low", "ci_high", "early_successes", "invalid_outputs", "invalid_rate", "mean_prompt_tokens",
               "mean_completion_tokens", "tokens_per_second", "seconds_per_episode", "failure_reasons")
 
 
@@ -96,13 +96,16 @@ def outputs_table(results: Results) -> Table:
         s = results.columns[column]
         reasons = ", ".join(f"{r} {n}" for r, n in s.reasons.most_common()) or "-"
         scripted = column.model in BASELINES  # no model: the scripted text's word counts mean nothing
-        body.append((column.label, str(s.n), f"{percent(s.rate)} %", f"{percent(s.invalid_rate)} %", reasons,
+        body.append((column.label, str(s.n), f"{percent(s.rate)} %", f"{s.early_successes} of {s.successes}",
+                     f"{percent(s.invalid_rate)} %", reasons,
                      "-" if scripted else f"{s.mean(s.prompt_tokens):.0f}",
                      "-" if scripted else f"{s.mean(s.completion_tokens):.0f}",
                      f"{s.tokens_per_second:.1f}" if s.llm_seconds else "-", f"{s.mean(s.seconds):.2f}"))
-    header = ("column", "episodes", "success", "invalid output", "failure reasons (episodes)",
+    header = ("column", "episodes", "success", "solved before the plan's end", "invalid output", "failure reasons (episodes)",
               "mean prompt tokens", "mean completion tokens", "tokens/s", "s/episode")
     return Table("Outputs, failures and speed", header, tuple(body),
+                 "Solved before the plan's end: successes reached before the plan's last action (VIMA-Bench checks "
+                 "success after every step, so a plan can also succeed by trying destinations in turn). "
                  "Invalid output: the model's text held no valid plan (no_valid_plan; for code as policies also "
                  "program_rejected and program_error). tokens/s: completion "
                  "tokens over prefill + decode time. s/episode: the whole episode (describe, plan, execute).")
@@ -133,7 +136,7 @@ def _csv_row(task: str, level: str, column: Column, s: Stats) -> list[Any]:
     low, high = s.interval
     reasons = ";".join(f"{r}={n}" for r, n in sorted(s.reasons.items()))
     return [task, level, column.model, column.condition, column.describer, s.n, s.successes, round(s.rate, 6),
-            round(low, 6), round(high, 6), s.invalid, round(s.invalid_rate, 6), round(s.mean(s.prompt_tokens), 2),
+            round(low, 6), round(high, 6), s.early_successes, s.invalid, round(s.invalid_rate, 6), round(s.mean(s.prompt_tokens), 2),
             round(s.mean(s.completion_tokens), 2), round(s.tokens_per_second, 3), round(s.mean(s.seconds), 4),
             reasons]
 

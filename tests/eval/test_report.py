@@ -71,12 +71,34 @@ def test_outputs_table_counts_invalid_outputs_reasons_tokens_and_speed(run_dir: 
     results, _ = load_results(run_dir)
     outputs = {row[0]: row for row in tables(results)[-1].rows}
     # cot: 10 episodes, 5 successes, 1 invalid; 200 completion tokens over 1 + 4 s of model time each
-    assert outputs[f"{M} cot"][1:] == ("10", "50 %", "10 %", "task_check_failed 2, wrong_object_moved 2, "
+    assert outputs[f"{M} cot"][1:] == ("10", "50 %", "0 of 5", "10 %", "task_check_failed 2, wrong_object_moved 2, "
                                        "no_valid_plan 1", "1000", "200", "40.0", "5.50")
-    assert outputs[f"{M} no_cot"][1:4] == ("10", "10 %", "30 %")
-    assert outputs[f"{M} no_cot"][4] == "wrong_object_moved 4, no_valid_plan 3, nothing_picked 2"
-    assert outputs[f"{M} no_cot"][7] == "20.0"
-    assert outputs["oracle"][7] == "-"
+    assert outputs[f"{M} no_cot"][1:5] == ("10", "10 %", "0 of 1", "30 %")
+    assert outputs[f"{M} no_cot"][5] == "wrong_object_moved 4, no_valid_plan 3, nothing_picked 2"
+    assert outputs[f"{M} no_cot"][8] == "20.0"
+    assert outputs["oracle"][8] == "-"
+
+
+def _record(seed: int, success: bool, steps: int, planned: int) -> dict[str, object]:
+    actions = [{"primitive": "pick_place"}] * planned
+    return {"model": M, "condition": "cot+anchored", "describer": "ground_truth", "task": "rotate", "level": "L1",
+            "seed": seed, "success": success, "steps": steps, "plan": {"reasoning": [], "actions": actions}}
+
+
+def test_outputs_table_and_csv_count_successes_reached_before_the_plans_end(tmp_path: Path) -> None:
+    from nlap_local.eval.aggregate import aggregate
+
+    # solved at step 1 of 3 (early), at its last step, a failure that stopped early, a record with no plan
+    records = [_record(0, True, 1, 3), _record(1, True, 2, 2), _record(2, False, 1, 3),
+               {**_record(3, True, 1, 0), "plan": None}]
+    results = aggregate(records)
+    row = tables(results)[-1].rows[0]
+    assert row[2:4] == ("75 %", "1 of 3")
+    (tmp_path / "records.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records), encoding="utf-8")
+    write_report(tmp_path, plots=False, html=False)
+    with (tmp_path / "results.csv").open(encoding="utf-8") as handle:
+        (csv_row,) = csv.DictReader(handle)
+    assert (csv_row["successes"], csv_row["early_successes"]) == ("3", "1")
 
 
 def test_results_csv_holds_the_counts_and_wilson_bounds(run_dir: Path) -> None:
