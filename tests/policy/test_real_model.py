@@ -19,27 +19,50 @@ EPISODE = ("visual_manipulation", "L1", 0)
 CONFIG = PlannerConfig("cot", sampling=Sampling(max_tokens=768))
 
 # What each backend's greedy plan for EPISODE under CONFIG (the backends' default options: llama.cpp with
-# fast-forward) targets, recorded by running this file once on the 2-core dev machine (2026-12-16, git 747129f).
+# fast-forward) targets, recorded by running this file on the 2-core dev machines (git 747129f, 2026-12-16, an
+# AVX-512 CPU; git 3dbbc45, 2026-12-22, an AVX2 CPU). llama.cpp's kernels are built per CPU
+# (scripts/llama-cmake-args), and AVX-512 and AVX2 ones round differently, so its pin is per kernel family.
 # Any change of prompt, grammar, coordinate mapping or decoding moves some of these; re-record them on purpose.
-# The two backends agree on the prompt and the pick point but not on where to put the block: each is pinned.
-PINNED: dict[str, dict[str, Any]] = {
-    "llama_cpp": {
+# The backends agree on the prompt and the pick point but not on where to put the block: each is pinned.
+NOTHING_AT_THE_PICK = ("action 1: nothing_picked; the episode then: 0 of 1 goals achieved (nothing to pick at "
+                       "(0.593, 0.006))")
+LLAMA_CPP_PINNED: dict[str, dict[str, Any]] = {
+    "avx512": {
         "prompt_tokens": 1586, "completion_tokens": 371,
         "actions": [{"action_type": "pick_and_place", "target_object_id": 3, "rotation": 0.0,
                      "from": {"x": 1041.0, "y": 255.0}, "to": {"x": 233.0, "y": 619.0}}],
         "table": [{"from": [0.5935, 0.0065], "to": [0.3376, -0.3953], "yaw": 0.0}],
-        "reason": "nothing_picked",
-        "detail": "action 1: nothing_picked; the episode then: 0 of 1 goals achieved (nothing to pick at (0.593, 0.006))",
+        "reason": "nothing_picked", "detail": NOTHING_AT_THE_PICK,
     },
-    "transformers": {
-        "prompt_tokens": 1586, "completion_tokens": 353,
+    "avx2": {
+        "prompt_tokens": 1586, "completion_tokens": 288,
         "actions": [{"action_type": "pick_and_place", "target_object_id": 3, "rotation": 0.0,
-                     "from": {"x": 1041.0, "y": 255.0}, "to": {"x": 233.0, "y": 234.0}}],
-        "table": [{"from": [0.5935, 0.0065], "to": [0.6083, -0.3952], "yaw": 0.0}],
-        "reason": "nothing_picked",
-        "detail": "action 1: nothing_picked; the episode then: 0 of 1 goals achieved (nothing to pick at (0.593, 0.006))",
+                     "from": {"x": 1041.0, "y": 255.0}, "to": {"x": 233.0, "y": 625.0}}],
+        "table": [{"from": [0.5935, 0.0065], "to": [0.3334, -0.3953], "yaw": 0.0}],
+        "reason": "nothing_picked", "detail": NOTHING_AT_THE_PICK,
     },
 }
+TRANSFORMERS_PINNED: dict[str, Any] = {
+    "prompt_tokens": 1586, "completion_tokens": 353,
+    "actions": [{"action_type": "pick_and_place", "target_object_id": 3, "rotation": 0.0,
+                 "from": {"x": 1041.0, "y": 255.0}, "to": {"x": 233.0, "y": 234.0}}],
+    "table": [{"from": [0.5935, 0.0065], "to": [0.6083, -0.3952], "yaw": 0.0}],
+    "reason": "nothing_picked", "detail": NOTHING_AT_THE_PICK,
+}
+
+
+def llama_kernels() -> str:
+    """The kernel family scripts/llama-cmake-args builds llama.cpp with on this CPU."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines()
+    except OSError:
+        lines = []
+    flags = next((line.split() for line in lines if line.startswith("flags")), [])
+    return "avx512" if {"avx512f", "avx512bw", "avx512dq", "avx512vl"} <= set(flags) else "avx2"
+
+
+def pinned_for(backend: str) -> dict[str, Any]:
+    return TRANSFORMERS_PINNED if backend == "transformers" else LLAMA_CPP_PINNED[llama_kernels()]
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +96,7 @@ def run_pinned_episode(backend: Any, **options: Any) -> Any:
 
 
 def assert_pinned(run: Any, backend: str) -> None:
-    pinned = PINNED[backend]
+    pinned = pinned_for(backend)
     completion, plan, outcome = run.result.completion, run.result.plan, run.outcome
     assert completion.backend == backend and completion.model == DEFAULT_MODEL
     assert completion.finish_reason == "stop" and completion.validation_error is None  # grammar-complete JSON
