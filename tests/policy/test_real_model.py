@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -52,13 +53,10 @@ TRANSFORMERS_PINNED: dict[str, Any] = {
 
 
 def llama_kernels() -> str:
-    """The kernel family scripts/llama-cmake-args builds llama.cpp with on this CPU."""
-    try:
-        lines = Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines()
-    except OSError:
-        lines = []
-    flags = next((line.split() for line in lines if line.startswith("flags")), [])
-    return "avx512" if {"avx512f", "avx512bw", "avx512dq", "avx512vl"} <= set(flags) else "avx2"
+    """The kernel family scripts/llama-cmake-args builds llama.cpp with on this CPU (the script owns the rule)."""
+    script = Path(__file__).resolve().parents[2] / "scripts" / "llama-cmake-args"
+    args = subprocess.run(["sh", str(script)], capture_output=True, text=True, check=True).stdout.split()
+    return "avx512" if "-DGGML_AVX512=ON" in args else "avx2"
 
 
 def pinned_for(backend: str) -> dict[str, Any]:
