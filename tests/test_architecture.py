@@ -16,13 +16,14 @@ HEAVY = ("pybullet", "torch", "transformers", "llama_cpp", "llguidance")
 # core <- sim <- tasks <- perception <- policy <- eval <- cli; core <- backends (policy receives a Backend)
 ALLOWED = {
     "core": {"core"},
-    "sim": {"core", "sim"},
-    "tasks": {"core", "sim", "tasks"},
-    "perception": {"core", "sim", "tasks", "perception"},
+    "env": {"core", "env"},
+    "sim": {"core", "env", "sim"},
+    "tasks": {"core", "env", "sim", "tasks"},
+    "perception": {"core", "env", "sim", "tasks", "perception"},
     "backends": {"core", "backends"},
-    "policy": {"core", "sim", "tasks", "perception", "backends", "policy"},
-    "eval": {"core", "sim", "tasks", "perception", "backends", "policy", "eval"},
-    "cli": {"core", "sim", "tasks", "perception", "backends", "policy", "eval", "cli"},
+    "policy": {"core", "env", "sim", "tasks", "perception", "backends", "policy"},
+    "eval": {"core", "env", "sim", "tasks", "perception", "backends", "policy", "eval"},
+    "cli": {"core", "env", "sim", "tasks", "perception", "backends", "policy", "eval", "cli"},
 }
 # Modules a user or a planner test imports without wanting the simulator or a model runtime.
 LIGHT = [

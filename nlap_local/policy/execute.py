@@ -9,10 +9,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from nlap_local.env.actions import SWEEP, Action, PlanarPose, StepResult
 from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
 from nlap_local.policy import coords
 from nlap_local.policy.parse import ParsedPlan, PlannedAction
-from nlap_local.tasks.spec import SWEEP, Action, PlanarPose, StepResult
 
 if TYPE_CHECKING:
     from nlap_local.tasks.episode import Episode

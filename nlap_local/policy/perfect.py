@@ -6,10 +6,10 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from nlap_local.env.actions import SWEEP, Action
 from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
 from nlap_local.policy import coords
 from nlap_local.policy.planner import format_output
-from nlap_local.tasks.spec import SWEEP, Action
 
 if TYPE_CHECKING:
     from nlap_local.backends.protocol import GenerationRequest

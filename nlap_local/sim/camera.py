@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nlap_local.env.view import FRONT_VIEW, TOP_VIEW
+
 IMAGE_HEIGHT = 128
 IMAGE_WIDTH = 256
 
@@ -117,8 +119,7 @@ class CameraModel:
         return origins + dirs * t[:, None]
 
 
-FRONT = CameraModel("front", (1000.0 + 0.5 - 0.09, 0.0, 1000.0), (math.pi / 4, math.pi, -math.pi / 2),
+FRONT = CameraModel(FRONT_VIEW, (1000.0 + 0.5 - 0.09, 0.0, 1000.0), (math.pi / 4, math.pi, -math.pi / 2),
                     64e4 // 1.80, 900.0, 10001.0)
-TOP = CameraModel("top", (0.5, 0.0, 1000.0), (0.0, math.pi, -math.pi / 2), 64e4 // 2.55, 900.0, 1001.0)
-CAMERAS: dict[str, CameraModel] = {"front": FRONT, "top": TOP}
-VIEWS = ("front", "top")
+TOP = CameraModel(TOP_VIEW, (0.5, 0.0, 1000.0), (0.0, math.pi, -math.pi / 2), 64e4 // 2.55, 900.0, 1001.0)
+CAMERAS: dict[str, CameraModel] = {FRONT_VIEW: FRONT, TOP_VIEW: TOP}

@@ -7,8 +7,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from types import TracebackType
 
-from nlap_local.sim.camera import VIEWS
-from nlap_local.sim.types import BodyPose, CameraImage, ObjectSpawn
+from nlap_local.env.view import VIEWS, CameraImage
+from nlap_local.sim.types import BodyPose, ObjectSpawn
 from nlap_local.sim.world import World, WorldConfig
 
 OBJECT_POSE = BodyPose.planar(0.5, 0.0, 0.0, math.pi / 2)  # spec 2.5: letters then read upright in the top view

@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+from nlap_local.env.view import CameraImage
 from nlap_local.sim.placement import sample_placement
 from nlap_local.sim.prompt import PromptRenderer
-from nlap_local.sim.types import CameraImage, SimError
+from nlap_local.sim.types import SimError
 from nlap_local.sim.vocab import BASE_SHAPES, DRAGGED_SHAPES, PROP_SHAPES, SHAPES, TEXTURES
 from nlap_local.sim.world import World
 

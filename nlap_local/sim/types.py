@@ -29,12 +29,6 @@ def quaternion_yaw(q: tuple[float, float, float, float] | np.ndarray) -> float:
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-def wrap_angle(angle: float) -> float:
-    """An angle folded into (-pi, pi]."""
-    out = math.atan2(math.sin(angle), math.cos(angle))
-    return math.pi if out == -math.pi else out
-
-
 @dataclass(frozen=True)
 class BodyPose:
     """A simulator body's pose: position (m) and orientation quaternion (x, y, z, w), PyBullet conventions
@@ -78,19 +72,6 @@ class ObjectSpawn:
     pose: BodyPose
     size: tuple[float, float, float] | None = None
     scale: float | tuple[float, float, float] = 1.0
-
-
-@dataclass(frozen=True, eq=False)
-class CameraImage:
-    """One rendered view: rgb (H, W, 3) uint8, segm (H, W) uint8 body ids (255 = nothing)."""
-
-    view: str
-    rgb: np.ndarray
-    segm: np.ndarray
-
-    def rgb_chw(self) -> np.ndarray:
-        """RGB channel-first (3, H, W), the layout of VIMA-Bench observations."""
-        return np.ascontiguousarray(self.rgb.transpose(2, 0, 1))
 
 
 @dataclass(frozen=True)

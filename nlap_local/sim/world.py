@@ -9,15 +9,15 @@ from types import TracebackType
 
 import numpy as np
 
+from nlap_local.env.view import VIEWS, CameraImage
 from nlap_local.sim import bodies, placement
 from nlap_local.sim.bullet import pb
-from nlap_local.sim.camera import CAMERAS, VIEWS, CameraModel
+from nlap_local.sim.camera import CAMERAS, CameraModel
 from nlap_local.sim.geometry import Geometry
 from nlap_local.sim.shapes import shape_geometry
 from nlap_local.sim.textures import texture_path
 from nlap_local.sim.types import (
     BodyPose,
-    CameraImage,
     Escape,
     ObjectSpawn,
     SettleBudgetError,

@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from nlap_local.env.actions import PICK_AND_PLACE, Action, StepResult
+from nlap_local.env.view import ARRANGEMENT, CONSTRAINT, DEMONSTRATION, DESTINATION, MOVED, OBJECT, TaskFacts
 from nlap_local.tasks.goals import GoalTracker, distractor_violation, left_workspace
 from nlap_local.tasks.placement import (
     Occupancy,
@@ -18,21 +20,16 @@ from nlap_local.tasks.placement import (
     sample_size,
 )
 from nlap_local.tasks.pools import Pools, levels_of, pools_for
-from nlap_local.tasks.spec import (
-    PICK_AND_PLACE,
-    Action,
-    EpisodeSpec,
-    Goal,
-    ObjectSpec,
-    Prompt,
-    StepResult,
-    TablePose,
-)
+from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, Prompt, TablePose
 
 if TYPE_CHECKING:
     from nlap_local.tasks.episode import Episode, EpisodeState
 
 EPISODE_TRIES = 10
+# VIMA's placeholder names say what a picture is for: "base_obj", "bounds", "demo_blicker_obj_1", "before_twist_1".
+DESTINATION_PREFIXES = ("base",)
+CONSTRAINT_PREFIXES = ("bounds", "constraint")
+DEMONSTRATION_PREFIXES = ("demo_", "before_", "after_")
 HOLLOW_BASES = ("frame", "square")
 SPAWN_GAP = 0.002
 START_MARGIN = 0.01  # settling moves objects a few mm
@@ -120,6 +117,26 @@ class Task:
     moves_unnamed: ClassVar[bool] = False
     # The destination is named in words ("into the purple swirl object"): any object's position is one.
     places_unnamed: ClassVar[bool] = False
+    # Success depends on the objects' yaw: describers report each scene object's rotation.
+    rotates: ClassVar[bool] = False
+    # The task whose in-context example the paper shows for this one (NLAP.md 7); None: its own.
+    example_task: ClassVar[str | None] = None
+
+    @property
+    def facts(self) -> TaskFacts:
+        """What an agent may know of this task (env.view.TaskFacts)."""
+        return TaskFacts(self.id, self.primitive, self.step_budget, self.rotates, self.example_task or self.id,
+                         self.moves_unnamed, self.places_unnamed)
+
+    def picture_role(self, name: str, kind: str) -> str:
+        """What prompt picture `name` is for (env.view.ROLES), read off VIMA's placeholder names."""
+        if name.startswith(DEMONSTRATION_PREFIXES):
+            return DEMONSTRATION
+        if kind == OBJECT and name.startswith(DESTINATION_PREFIXES):
+            return DESTINATION
+        if kind == OBJECT and name.startswith(CONSTRAINT_PREFIXES):
+            return CONSTRAINT
+        return MOVED if kind == OBJECT else ARRANGEMENT
 
     @property
     def levels(self) -> tuple[str, ...]:

@@ -5,8 +5,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
+from nlap_local.env.actions import PICK_AND_PLACE, SWEEP
 from nlap_local.tasks.base import Task
-from nlap_local.tasks.spec import PICK_AND_PLACE, PLACEHOLDER, SWEEP, EpisodeSpec, ImageSegment
+from nlap_local.tasks.spec import PLACEHOLDER, EpisodeSpec, ImageSegment
 
 CHECKS = ("metadata", "deterministic", "prompt", "oracle")
 

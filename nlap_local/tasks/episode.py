@@ -8,13 +8,15 @@ from dataclasses import dataclass, field
 from types import TracebackType
 from typing import TYPE_CHECKING, Any, Protocol
 
+from nlap_local.core.angles import wrap_angle
+from nlap_local.env.actions import SWEEP, Action, PlanarPose, StepResult
 from nlap_local.sim.vocab import ACTION_HIGH, ACTION_LOW, SHAPES
 from nlap_local.tasks.goals import GoalTracker, Point
-from nlap_local.tasks.spec import SWEEP, Action, EpisodeSpec, ObjectSpec, PlanarPose, StepResult, TablePose
+from nlap_local.tasks.spec import EpisodeSpec, ObjectSpec, TablePose
 
 if TYPE_CHECKING:
+    from nlap_local.env.view import CameraImage
     from nlap_local.sim.prompt import PromptImage
-    from nlap_local.sim.types import CameraImage
     from nlap_local.sim.world import World
 
 WATCH_EVERY = 10  # physics steps between constraint checks during a push (the original: ~25, spec 9.2)
@@ -73,6 +75,7 @@ class Episode:
         self.bodies = bodies  # spec key -> sim body id
         self.keys = {b: k for k, b in bodies.items()}
         self._centre_offset = {o.key: SHAPES[o.shape].visual_center for o in spec.objects}
+        self._prompt: dict[str, RenderedAsset] | None = None
         initial = self.poses()
         self.state = EpisodeState(spec, GoalTracker(spec.goals, initial), previous=initial)
         self.result = self._judge()
@@ -196,7 +199,7 @@ class Episode:
         """The pick-and-place that lands object `key`'s origin on `target` (and turns it to target.yaw)."""
         pose = self.world.pose(self.bodies[key])
         px, py = pick or self.pick_point(key)
-        delta = 0.0 if target.yaw is None else _wrap(target.yaw - pose.yaw)
+        delta = 0.0 if target.yaw is None else wrap_angle(target.yaw - pose.yaw)
         c, s = math.cos(delta), math.sin(delta)
         dx, dy = px - pose.position[0], py - pose.position[1]
         place = clip_xy(target.x + c * dx - s * dy, target.y + s * dx + c * dy)
@@ -206,6 +209,12 @@ class Episode:
     def render_views(self) -> dict[str, CameraImage]:
         """The current front and top observations."""
         return self.world.render_views()
+
+    def rendered_prompt(self) -> dict[str, RenderedAsset]:
+        """`render_prompt`'s result, rendered on first use and kept (the prompt never changes)."""
+        if self._prompt is None:
+            self._prompt = self.render_prompt()
+        return self._prompt
 
     def render_prompt(self) -> dict[str, RenderedAsset]:
         """Every prompt placeholder rendered in a private world, with the body id -> object map."""
@@ -243,7 +252,3 @@ def _area(poly: Any) -> float:
     y = [p[1] for p in poly]
     n = len(x)
     return abs(sum(x[i] * y[(i + 1) % n] - x[(i + 1) % n] * y[i] for i in range(n))) / 2
-
-
-def _wrap(angle: float) -> float:
-    return math.atan2(math.sin(angle), math.cos(angle))

@@ -26,6 +26,7 @@ class FollowMotion(Task):
     """
 
     id = "follow_motion"
+    example_task = "rearrange_then_restore"
     number = 10
     title = "One-shot Video Imitation"
     version = 1

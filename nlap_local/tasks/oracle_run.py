@@ -6,21 +6,10 @@ from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
+from nlap_local.env.source import OracleEpisode
 from nlap_local.tasks import TASK_IDS, canonical, get_task
 from nlap_local.tasks.placement import SamplingError
 from nlap_local.tasks.pools import LEVEL_TASKS, check_level
-
-
-@dataclass(frozen=True)
-class OracleEpisode:
-    """One oracle rollout: its outcome, the steps it took and why it ended."""
-
-    task: str
-    level: str
-    seed: int
-    success: bool
-    steps: int
-    reason: str
 
 
 @dataclass

@@ -5,11 +5,12 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
+from nlap_local.env.actions import StepResult
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.common import into
 from nlap_local.tasks.placement import rest_z, sample_size
 from nlap_local.tasks.prompt import fill, object_image
-from nlap_local.tasks.spec import EpisodeSpec, StepResult, TablePose
+from nlap_local.tasks.spec import EpisodeSpec, TablePose
 
 if TYPE_CHECKING:
     from nlap_local.tasks.episode import EpisodeState

@@ -29,6 +29,7 @@ class Rotate(Task):
     oracle_max_steps = 3
     template = "Rotate the {dragged_obj} {angle_in_degree} degrees."
     distractor_yaw = True
+    rotates = True
 
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
         p = draw.pools

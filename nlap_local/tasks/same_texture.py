@@ -23,6 +23,7 @@ class SameTexture(Task):
     """
 
     id = "same_texture"
+    example_task = "same_shape"
     number = 14
     title = "Visual Reasoning (same texture)"
     version = 1

@@ -1,12 +1,10 @@
-"""Plain data passed between the task layer and its consumers: episode specs, prompts, goals, actions."""
+"""Plain data passed between the task layer and its consumers: episode specs, prompts, goals."""
 
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
 
-PICK_AND_PLACE = "pick_and_place"
-SWEEP = "sweep"
 LEVELS = ("L1", "L2", "L3", "L4")
 PLACEHOLDER = re.compile(r"\{([A-Za-z0-9_]+)\}")
 
@@ -181,36 +179,3 @@ class EpisodeSpec:
     def param(self, name: str, default: object = None) -> object:
         """A task-specific parameter."""
         return dict(self.params).get(name, default)
-
-
-@dataclass(frozen=True)
-class PlanarPose:
-    """A planar end-effector pose: table position (m) and yaw (rad)."""
-
-    x: float
-    y: float
-    yaw: float = 0.0
-
-
-@dataclass(frozen=True)
-class Action:
-    """One primitive call. pick_and_place: `start` = pick, `end` = place (the yaw difference turns the
-    object); sweep: `start` = push start, `end` = push end (yaws ignored)."""
-
-    start: PlanarPose
-    end: PlanarPose
-
-
-@dataclass(frozen=True)
-class StepResult:
-    """The task's verdict after one action (or after the build: `step` 0)."""
-
-    success: bool
-    failure: bool
-    reason: str
-    step: int = 0
-    executed: bool = True  # False when the primitive did nothing (failed pick, etc.)
-
-    @property
-    def done(self) -> bool:
-        return self.success or self.failure

@@ -28,6 +28,7 @@ class SweepWithoutTouching(SweepTask):
     """
 
     id = "sweep_without_touching"
+    example_task = "sweep_without_exceeding"
     number = 13
     title = "Visual Constraint Satisfaction (obstacle)"
     version = 1

@@ -9,22 +9,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from nlap_local.env.actions import SWEEP, Action, PlanarPose, StepResult
 from nlap_local.sim.spatula import BLADE_HALF, PUSH_END_OFFSET, PUSH_START_OFFSET
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.goals import in_workspace
 from nlap_local.tasks.placement import rest_z
 from nlap_local.tasks.prompt import fill, object_image
-from nlap_local.tasks.spec import (
-    SWEEP,
-    Action,
-    EpisodeSpec,
-    Goal,
-    ObjectSpec,
-    PlanarPose,
-    StepResult,
-    TablePose,
-    Zone,
-)
+from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, TablePose, Zone
 
 if TYPE_CHECKING:
     from nlap_local.tasks.episode import Episode, EpisodeState

@@ -34,6 +34,7 @@ class Twist(Task):
     oracle_max_steps = 5
     template = TEMPLATE
     distractor_yaw = True
+    rotates = True
 
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
         p = draw.pools

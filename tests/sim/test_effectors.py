@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from nlap_local.core.angles import wrap_angle
 from nlap_local.sim import effectors as fx
 from nlap_local.sim.shapes import shape_geometry
-from nlap_local.sim.types import BodyPose, wrap_angle
+from nlap_local.sim.types import BodyPose
 from nlap_local.sim.vocab import SHAPES
 from nlap_local.sim.world import World
 

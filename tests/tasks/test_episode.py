@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+from nlap_local.env.actions import Action, PlanarPose
 from nlap_local.tasks import get_task
 from nlap_local.tasks.goals import Point
-from nlap_local.tasks.spec import Action, PlanarPose
 from nlap_local.tasks.sweeping import push_action
 
 

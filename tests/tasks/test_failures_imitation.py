@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+from nlap_local.env.actions import Action, PlanarPose, StepResult
 from nlap_local.tasks import get_task
 from nlap_local.tasks.episode import Episode
 from nlap_local.tasks.goals import Point, in_workspace
-from nlap_local.tasks.spec import Action, PlanarPose, StepResult
 
 from .verdicts import distance, near, over_the_edge
 

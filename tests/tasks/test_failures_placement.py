@@ -6,10 +6,11 @@ import math
 
 import pytest
 
+from nlap_local.env.actions import Action, PlanarPose
 from nlap_local.sim.vocab import SHAPES
 from nlap_local.tasks import get_task
 from nlap_local.tasks.goals import Point
-from nlap_local.tasks.spec import Action, EpisodeSpec, PlanarPose
+from nlap_local.tasks.spec import EpisodeSpec
 
 from .verdicts import (
     assert_failed,

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 
+from nlap_local.env.actions import StepResult
 from nlap_local.tasks import get_task
 from nlap_local.tasks.episode import Episode
 from nlap_local.tasks.goals import Point, in_workspace
 from nlap_local.tasks.same_texture import BOWL_EPS, DEFAULT_EPS
-from nlap_local.tasks.spec import StepResult
 
 from .verdicts import distance, near, over_the_edge
 

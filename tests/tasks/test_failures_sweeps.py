@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+from nlap_local.env.actions import Action, PlanarPose, StepResult
 from nlap_local.sim.types import BodyPose
 from nlap_local.tasks import get_task
 from nlap_local.tasks.episode import Episode
-from nlap_local.tasks.spec import Action, PlanarPose, StepResult, Zone
+from nlap_local.tasks.spec import Zone
 from nlap_local.tasks.sweeping import BLOCK, SweepTask, all_inside, any_inside, push_action
 
 EXCEEDED = "a swept block exceeded the line"

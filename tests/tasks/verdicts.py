@@ -7,13 +7,14 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from nlap_local.env.actions import Action, PlanarPose, StepResult
 from nlap_local.sim.effectors import probe
 from nlap_local.sim.types import BodyPose
 from nlap_local.sim.vocab import ACTION_LOW
 from nlap_local.tasks.base import Task
 from nlap_local.tasks.episode import Episode
 from nlap_local.tasks.goals import Point
-from nlap_local.tasks.spec import Action, EpisodeSpec, PlanarPose, StepResult
+from nlap_local.tasks.spec import EpisodeSpec
 
 L1 = "L1"
 
