@@ -33,7 +33,7 @@ LIGHT = [
     "nlap_local.tasks.spec", "nlap_local.perception.description", "nlap_local.sim.vocab",
     "nlap_local.backends.protocol", "nlap_local.backends.constraint", "nlap_local.backends.factory",
     "nlap_local.perception.space", "nlap_local.tasks.pools", "nlap_local.policy.schema",
-    "nlap_local.eval.store", "nlap_local.eval.stats", "nlap_local.eval.paper",
+    "nlap_local.eval.store", "nlap_local.eval.stats", "nlap_local.eval.paper", "nlap_local.eval.figure_data",
 ]
 
 

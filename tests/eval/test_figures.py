@@ -1,5 +1,5 @@
-"""The report's figures on the fixture store: which files, their formats, byte-identical reruns, and the
-plotted values checked against the report's tables and a hand computation."""
+"""The report's figures on the fixture store: their data (no drawing) checked against the report's tables
+and a hand computation; the drawn files, their formats and byte-identical reruns."""
 
 from __future__ import annotations
 
@@ -13,20 +13,29 @@ from typing import Any
 import pytest
 
 from nlap_local.eval.aggregate import Results, aggregate
-from nlap_local.eval.figures import (
+from nlap_local.eval.figure_data import (
     BASELINE_SERIES,
+    GREYS,
+    PALETTE,
+    PAPER_FILLS,
     PAPER_NLAP,
     PAPER_NO_COT,
+    REASON_COLOURS,
+    SUCCESS_COLOUR,
+    ConditionsChart,
+    FailuresChart,
+    Fill,
+    SpeedChart,
+    SuccessChart,
+    charts,
     condition_bars,
     condition_label,
     failure_stacks,
-    figures,
-    fixed_style,
     other_bars,
     speed_bars,
     success_bars,
-    write_figures,
 )
+from nlap_local.eval.figures import figures, fixed_style, write_figures
 from nlap_local.eval.report import tables
 from nlap_local.eval.stats import wilson_interval
 
@@ -165,6 +174,67 @@ def record(task: str, level: str, seed: int, model: str, condition: str, success
             "seconds": {"prefill": 0.5, "decode": 2.5, "total": 3.5}}
 
 
+def test_charts_name_each_figure_its_series_fills_and_notes() -> None:
+    made = {chart.stem: chart for chart in charts(fixture_results())}
+    assert list(made) == list(STEMS)
+    placement = made["success-L1"]
+    assert isinstance(placement, SuccessChart)
+    assert placement.title == "Success per task: Placement generalization (L1)"
+    assert placement.series == (f"{M} cot", f"{M} no_cot", "oracle", PAPER_NLAP, PAPER_NO_COT)
+    assert placement.fills == {f"{M} cot": Fill(PALETTE[0]), f"{M} no_cot": Fill(PALETTE[1]),
+                               "oracle": Fill(GREYS[0]), **PAPER_FILLS}
+    other = made["success-other"]
+    assert isinstance(other, SuccessChart)
+    assert other.series == (f"{M} cot", f"{M} no_cot")  # no published bars, no empty oracle slot
+    assert "published no numbers" in other.note and "Hatched" in placement.note
+    conditions = made["conditions"]
+    assert isinstance(conditions, ConditionsChart)
+    assert list(conditions.panels) == ["L1", "L4"] and conditions.series == ("cot", "no_cot", BASELINE_SERIES)
+    assert conditions.fills == {"cot": Fill(PALETTE[0]), "no_cot": Fill(PALETTE[1]),
+                                BASELINE_SERIES: Fill(GREYS[0])}
+    assert "(ours)" not in conditions.note
+
+
+def test_condition_charts_put_baselines_last_and_explain_our_modes() -> None:
+    base = [record("rotate", "L1", 0, "oracle", "-", True),
+            *(record("rotate", "L1", s, "m", c, s == 0) for s in range(2) for c in ("cot+anchored", "cot"))]
+    (chart,) = [c for c in charts(aggregate(base)) if isinstance(c, ConditionsChart)]
+    assert chart.series == ("cot", "cot+anchored (ours)", BASELINE_SERIES)
+    assert chart.fills[BASELINE_SERIES] == Fill(GREYS[0])
+    assert chart.note.endswith(" (ours): modes the paper did not have (docs/planner.md), not its protocol.")
+
+
+def test_failure_layers_are_percent_of_each_column_in_fixed_colours() -> None:
+    (chart,) = [c for c in charts(fixture_results()) if isinstance(c, FailuresChart)]
+    assert chart.labels == (f"{M} cot  (n=10)", f"{M} no_cot  (n=10)", "oracle  (n=4)")
+    assert [layer.name for layer in chart.layers] == ["success", "no_valid_plan", "nothing_picked",
+                                                      "wrong_object_moved", "task_check_failed"]
+    success = chart.layers[0]
+    assert success.colour == SUCCESS_COLOUR
+    assert (success.counts, success.shares) == ((5, 1, 4), (50.0, 10.0, 100.0))
+    for i, stack in enumerate(chart.stacks):
+        assert sum(layer.shares[i] for layer in chart.layers) == pytest.approx(100.0)
+        assert sum(layer.counts[i] for layer in chart.layers) == stack.n
+    assert all(layer.colour in REASON_COLOURS for layer in chart.layers[1:])
+    # a reason outside the taxonomy is grey, and the taxonomy's colours do not move for it
+    unheard = {**record("rotate", "L1", 1, "m", "cot", False), "reason": "unheard_of"}
+    (odd,) = [c for c in charts(aggregate([record("rotate", "L1", 0, "m", "cot", False), unheard]))
+              if isinstance(c, FailuresChart)]
+    fixture_colours = {layer.name: layer.colour for layer in chart.layers}
+    assert {layer.name: layer.colour for layer in odd.layers} == {
+        "nothing_picked": fixture_colours["nothing_picked"], "unheard_of": GREYS[0]}
+
+
+def test_speed_chart_writes_each_value_beside_its_bar() -> None:
+    (chart,) = [c for c in charts(fixture_results()) if isinstance(c, SpeedChart)]
+    seconds, tokens = chart.panels
+    assert seconds.title.startswith("seconds per episode") and tokens.title.startswith("completion tokens/s")
+    assert tokens.texts == ("40.0", "20.0")
+    assert seconds.texts == tuple(f"{b.value:.2f} s" for b in seconds.bars)
+    assert seconds.colours == (PALETTE[0], PALETTE[1], GREYS[0])
+    assert tokens.colours == (PALETTE[0], PALETTE[1])
+
+
 def png_bytes(results: Results) -> dict[str, bytes]:
     out = {}
     with fixed_style():
@@ -191,6 +261,6 @@ def test_figures_follow_the_data_and_appear_only_with_it() -> None:
 
 
 def test_importing_the_report_does_not_import_matplotlib() -> None:
-    code = ("import sys, nlap_local.eval.report, nlap_local.eval.figures; "
+    code = ("import sys, nlap_local.eval.report, nlap_local.eval.figures, nlap_local.eval.figure_data; "
             "sys.exit('matplotlib' in sys.modules)")
     assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0
