@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import importlib
 from collections.abc import Iterable, Iterator, Mapping
@@ -87,3 +88,14 @@ class LazyRegistry(Mapping[str, str]):
     def load(self, name: str) -> Any:
         """Import and return the object registered under `name`."""
         return load_attr(self[name])
+
+    @contextlib.contextmanager
+    def registered(self, name: str, target: str) -> Iterator[None]:
+        """`name` -> `target` as the table's last entry while the block runs: an entry under test."""
+        if name in self:
+            raise ValueError(f"{self.kind} name {name!r} is already registered")
+        self._table[name] = target
+        try:
+            yield
+        finally:
+            del self._table[name]

@@ -128,9 +128,9 @@ def resolve_tasks(names: Iterable[str]) -> tuple[str, ...]:
 
 def task_levels(task: str, levels: Sequence[str]) -> list[str]:
     """The levels `task` runs at in a sweep asking for `levels`."""
-    from nlap_local.tasks.pools import LEVEL_TASKS
+    from nlap_local.tasks import get_task
 
-    have = [lv for lv, tasks in LEVEL_TASKS.items() if task in tasks]
+    have = list(get_task(task).levels)
     out: list[str] = []
     for level in levels:
         chosen = have[:1] if level == "paper" else have if level == "all" else [level] if level in have else []

@@ -35,7 +35,7 @@ def describe_seed(task: str, seed: int, level: str | None = None, describer: str
     made = make(describer, **options)
     chosen = get_task(task)
     level = level.upper() if level else chosen.levels[0]
-    check_level(chosen.id, level)
+    check_level(chosen.id, level, chosen.levels)
     spec = chosen.sample(seed, level)
     with chosen.build(spec) as episode:
         return Described(chosen.id, level, seed, made.describe(episode, seed if noise_seed is None else noise_seed))

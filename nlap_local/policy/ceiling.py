@@ -62,8 +62,7 @@ def run_row(task: str, level: str, seeds: Sequence[int], config: PlannerConfig |
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Print the ceiling table (or one JSON document with --json)."""
-    from nlap_local.tasks import TASK_IDS, canonical
-    from nlap_local.tasks.pools import LEVEL_TASKS
+    from nlap_local.tasks import TASK_IDS, canonical, tasks_at
 
     parser = argparse.ArgumentParser(prog="python -m nlap_local.policy.ceiling", description=(
         "The perfect-text ceiling table: the oracle's plan written as model JSON, run through the planner."))
@@ -81,7 +80,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     rows = []
     for level in args.levels.split(","):
         for task in tasks:
-            if task in LEVEL_TASKS[level]:
+            if task in tasks_at(level):
                 rows.append(run_row(task, level, seeds, PlannerConfig(condition=args.condition), args.plan))
                 print(f"{task} {level}: {rows[-1].successes}/{rows[-1].episodes}", file=sys.stderr, flush=True)
     if args.json:

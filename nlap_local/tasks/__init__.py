@@ -1,16 +1,18 @@
-"""The 17 VIMA-Bench tasks: an explicit lazy table id -> "module:Class", with numbers and legacy aliases."""
+"""The 17 VIMA-Bench tasks: an explicit lazy table id -> "module:Class" in spec order, numbers, aliases, levels."""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
 from nlap_local.core.registry import LazyRegistry
+from nlap_local.tasks.pools import check_level
 
 if TYPE_CHECKING:
     from nlap_local.tasks.base import Task
 
 _P = "nlap_local.tasks."
-TASKS = LazyRegistry("task", {
+# Spec order: a task's number is its place here.
+_TABLE = {
     "visual_manipulation": _P + "visual_manipulation:VisualManipulation",
     "scene_understanding": _P + "scene_understanding:SceneUnderstanding",
     "rotate": _P + "rotate:Rotate",
@@ -28,18 +30,14 @@ TASKS = LazyRegistry("task", {
     "same_shape": _P + "same_shape:SameShape",
     "manipulate_old_neighbor": _P + "manipulate_old_neighbor:ManipulateOldNeighbor",
     "pick_in_order_then_restore": _P + "pick_in_order_then_restore:PickInOrderThenRestore",
-}, aliases={
+}
+TASKS = LazyRegistry("task", _TABLE, aliases={
     # VIMA-Bench's file/legacy names and the paper's spellings
     "same_color": "same_texture",
     "same_profile": "same_shape",
     "simple_manipulation": "visual_manipulation",
     "manipulate_old_neighbour": "manipulate_old_neighbor",
-    # "task01" .. "task17"
-    **{f"task{n:02d}": t for n, t in enumerate((
-        "visual_manipulation", "scene_understanding", "rotate", "rearrange", "rearrange_then_restore", "novel_adj",
-        "novel_noun", "novel_adj_and_noun", "twist", "follow_motion", "follow_order", "sweep_without_exceeding",
-        "sweep_without_touching", "same_texture", "same_shape", "manipulate_old_neighbor",
-        "pick_in_order_then_restore"), start=1)},
+    **{f"task{n:02d}": t for n, t in enumerate(_TABLE, start=1)},
 })
 TASK_IDS: tuple[str, ...] = tuple(TASKS)
 NUMBERS: dict[str, int] = {t: i for i, t in enumerate(TASK_IDS, start=1)}
@@ -62,3 +60,9 @@ def get_task(name: str) -> Task:
     """An instance of the task called `name` (see `canonical`); unknown names suggest the closest."""
     cls: type[Task] = TASKS.load(canonical(name))
     return cls()
+
+
+def tasks_at(level: str) -> tuple[str, ...]:
+    """The registered tasks evaluated at `level`, in registry order (their classes say; no PyBullet)."""
+    check_level(None, level)
+    return tuple(t for t in TASKS if level in TASKS.load(t).levels)

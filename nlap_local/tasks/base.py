@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -19,13 +20,26 @@ from nlap_local.tasks.placement import (
     sample_pose,
     sample_size,
 )
-from nlap_local.tasks.pools import Pools, levels_of, pools_for
+from nlap_local.tasks.pools import (
+    BASE_OBJ,
+    BASES_6,
+    DRAGGED_19,
+    DRAGGED_OBJ,
+    FIRST_HALF,
+    NOVEL_BASES,
+    NOVEL_DRAGGED,
+    SECOND_HALF,
+    TRAINING_TEXTURES,
+    Pools,
+    check_level,
+)
 from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, Prompt, TablePose
 
 if TYPE_CHECKING:
     from nlap_local.tasks.episode import Episode, EpisodeState
 
 EPISODE_TRIES = 10
+TexturePair = tuple[tuple[str, ...], tuple[str, ...]]  # (dragged, base) textures
 # VIMA's placeholder names say what a picture is for: "base_obj", "bounds", "demo_blicker_obj_1", "before_twist_1".
 DESTINATION_PREFIXES = ("base",)
 CONSTRAINT_PREFIXES = ("bounds", "constraint")
@@ -121,6 +135,14 @@ class Task:
     rotates: ClassVar[bool] = False
     # The task whose in-context example the paper shows for this one (NLAP.md 7); None: its own.
     example_task: ClassVar[str | None] = None
+    # Levels and pools (spec 3.5, 5 and 6), combined by `pools(level)`. The defaults are a training task's.
+    levels: ClassVar[tuple[str, ...]] = ("L1", "L2", "L3")
+    default_pools: ClassVar[Pools] = Pools(DRAGGED_19, BASES_6, FIRST_HALF, SECOND_HALF)  # L4; L3's textures
+    training_shapes: ClassVar[tuple[str, ...]] = DRAGGED_OBJ  # L1 and L2
+    training_bases: ClassVar[tuple[str, ...]] = BASE_OBJ
+    training_textures: ClassVar[tuple[TexturePair, TexturePair]] = TRAINING_TEXTURES  # at L1, at L2
+    novel_shapes: ClassVar[tuple[str, ...]] = NOVEL_DRAGGED  # L3
+    novel_bases: ClassVar[tuple[str, ...]] = NOVEL_BASES
 
     @property
     def facts(self) -> TaskFacts:
@@ -139,18 +161,29 @@ class Task:
         return MOVED if kind == OBJECT else ARRANGEMENT
 
     @property
-    def levels(self) -> tuple[str, ...]:
-        """The levels this task is evaluated at."""
-        return levels_of(self.id)
-
-    @property
     def step_budget(self) -> int:
         """Steps an agent gets: the oracle's budget plus VIMA's two bonus steps."""
         return self.oracle_max_steps + 2
 
+    def pools(self, level: str) -> Pools:
+        """What the task draws from at `level`: the training shapes with L1's or L2's textures, the novel
+        shapes over its default textures at L3, its defaults at L4."""
+        check_level(self.id, level, self.levels)
+        if level == "L4":
+            return self.default_pools
+        if level == "L3":
+            return replace(self.default_pools, dragged_shapes=self.novel_shapes,
+                           base_shapes=self._bases(self.novel_bases))
+        dragged, base = self.training_textures[("L1", "L2").index(level)]
+        return Pools(self.training_shapes, self._bases(self.training_bases), dragged, base)
+
+    def _bases(self, bases: tuple[str, ...]) -> tuple[str, ...]:
+        """`bases`, or none for a task without bases at L4 (rotate, rearrange, the sweeps, ...)."""
+        return bases if self.default_pools.base_shapes else ()
+
     def sample(self, seed: int, level: str) -> EpisodeSpec:
         """The episode for `seed` at `level`; the same seed always gives the same spec."""
-        pools = pools_for(self.id, level)
+        pools = self.pools(level)
         rng = np.random.default_rng(seed)
         last: SamplingError | None = None
         for _ in range(EPISODE_TRIES):

@@ -46,16 +46,16 @@ def check_task(task_or_name: Task | str, levels: Sequence[str] | None = None, se
                simulate: bool = True) -> TaskReport:
     """Run the conformance checks on a task: a registered one by id, number or alias, or an instance.
 
-    * metadata: id, number, title, a version >= 1, a known primitive, levels from the pools table, and the
-      step budget of spec 5.0 (the oracle's steps plus VIMA's two);
+    * metadata: id, number, title, a version >= 1, a known primitive, levels that the registry's level table
+      (`tasks_at`) agrees with, and the step budget of spec 5.0 (the oracle's steps plus VIMA's two);
     * deterministic (per level): the same seed gives the same episode, other seeds give other episodes;
     * prompt (per level and seed): every placeholder has its asset and the reverse, assets show objects of
       the episode, goals and distractors name objects of the episode;
     * oracle (per level and seed, `simulate`; builds the episode in PyBullet): not done at build, and the
       privileged oracle succeeds within the step budget.
     """
-    from nlap_local.tasks import TASK_IDS, canonical, get_task
-    from nlap_local.tasks.pools import LEVEL_TASKS
+    from nlap_local.tasks import TASKS, canonical, get_task, tasks_at
+    from nlap_local.tasks.pools import LEVEL_NAMES
 
     if isinstance(task_or_name, Task):
         task, task_id = task_or_name, task_or_name.id
@@ -63,9 +63,10 @@ def check_task(task_or_name: Task | str, levels: Sequence[str] | None = None, se
         task_id = canonical(task_or_name)
         task = get_task(task_id)
     report = TaskReport(task_id)
-    report.add("metadata", _metadata_problems(task, task_id, TASK_IDS, LEVEL_TASKS))
+    level_tasks = {level: tasks_at(level) for level in LEVEL_NAMES}
+    report.add("metadata", _metadata_problems(task, task_id, tuple(TASKS), level_tasks))
     for level in levels or task.levels:
-        if level not in task.levels:
+        if level not in task.levels or level not in LEVEL_NAMES:
             report.add("metadata", [f"the task does not exist at {level} (its levels: {', '.join(task.levels)})"],
                        level)
             continue
@@ -95,8 +96,11 @@ def _metadata_problems(task: Task, task_id: str, ids: Sequence[str],
         problems.append(f"its version must be an integer >= 1, not {version!r}")
     if task.primitive not in (PICK_AND_PLACE, SWEEP):
         problems.append(f"unknown primitive {task.primitive!r}")
-    if not task.levels or any(task_id not in level_tasks.get(lv, ()) for lv in task.levels):
-        problems.append("its levels do not match tasks.pools.LEVEL_TASKS")
+    registered = tuple(lv for lv, tasks in level_tasks.items() if task_id in tasks)
+    if not task.levels or list(task.levels) != [lv for lv in level_tasks if lv in task.levels]:
+        problems.append(f"its levels {task.levels} are not some of {', '.join(level_tasks)} in that order")
+    elif task_id in ids and set(task.levels) != set(registered):
+        problems.append(f"its levels {task.levels} are not its registered class's {registered}")
     if task.step_budget != task.oracle_max_steps + 2:
         problems.append(f"step budget {task.step_budget} is not the oracle's {task.oracle_max_steps} + 2")
     return problems

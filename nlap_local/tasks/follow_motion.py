@@ -6,6 +6,7 @@ import math
 
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.placement import rest_z
+from nlap_local.tasks.pools import ALL_TEXTURES, DRAGGED_19, Pools
 from nlap_local.tasks.prompt import fill, object_image, resting, scene_image
 from nlap_local.tasks.spec import EpisodeSpec, Goal, TablePose, Target
 
@@ -34,6 +35,8 @@ class FollowMotion(Task):
     template = "Follow this motion for {dragged_obj}: {frame_0} {frame_1} {frame_2}."
     distractor_check = "none"
     must_progress = True
+    levels = ("L4",)
+    default_pools = Pools(DRAGGED_19, (), ALL_TEXTURES)
 
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
         p = draw.pools

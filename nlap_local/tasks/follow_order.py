@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.placement import sample_size
+from nlap_local.tasks.pools import ALL_TEXTURES, DRAGGED_19, ONE_POOL_TRAINING_TEXTURES, Pools
 from nlap_local.tasks.prompt import fill, resting, scene_image
 from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, TablePose, Target
 
@@ -46,6 +47,8 @@ class FollowOrder(Task):
     template = "Stack objects in this order {frame_0} {frame_1} {frame_2}."
     distractor_check = "none"
     must_progress = True
+    default_pools = Pools(DRAGGED_19, (), ALL_TEXTURES)
+    training_textures = ONE_POOL_TRAINING_TEXTURES
 
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
         p = draw.pools

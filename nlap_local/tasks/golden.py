@@ -34,10 +34,10 @@ def episode_dict(task_id: str, level: str, seed: int) -> dict[str, Any]:
 
 def golden(seeds: Sequence[int] = GOLDEN_SEEDS) -> dict[str, Any]:
     """{task: {"version": N, "episodes": {"L1/seed0": {...}, ...}}} for every task at every level."""
-    from nlap_local.tasks import TASK_IDS, get_task
+    from nlap_local.tasks import TASKS, get_task
 
     out: dict[str, Any] = {}
-    for task_id in TASK_IDS:
+    for task_id in TASKS:
         task = get_task(task_id)
         out[task_id] = {"version": task.version, "episodes": {
             f"{level}/seed{seed}": episode_dict(task_id, level, seed) for level in task.levels for seed in seeds}}

@@ -4,10 +4,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from nlap_local.sim.vocab import lighter_darker
+from nlap_local.sim.vocab import LIGHT_DARK_TEXTURES, lighter_darker
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.common import base_and_dragged, into
 from nlap_local.tasks.placement import SamplingError, sample_size
+from nlap_local.tasks.pools import (
+    BASES_6,
+    COLOR_SET_1,
+    COLOR_SET_1_WITH_DARK,
+    COLOR_SET_2,
+    COLOR_SUBSET_1_WITH_DARK,
+    DRAGGED_18,
+    NOVEL_ADJ_DRAGGED,
+    SECOND_HALF,
+    Pools,
+)
 from nlap_local.tasks.prompt import fill, object_image
 from nlap_local.tasks.spec import EpisodeSpec, ObjectSpec, PromptAsset, TablePose
 
@@ -99,6 +110,9 @@ class NovelAdj(Task):
     version = 1
     oracle_max_steps = 3
     template = TEMPLATE
+    default_pools = Pools(DRAGGED_18, BASES_6, LIGHT_DARK_TEXTURES, SECOND_HALF)
+    training_shapes = NOVEL_ADJ_DRAGGED
+    training_textures = ((COLOR_SET_1_WITH_DARK, COLOR_SET_2), (COLOR_SUBSET_1_WITH_DARK, COLOR_SET_1))
 
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
         adjective = draw.choice(ADJECTIVES)

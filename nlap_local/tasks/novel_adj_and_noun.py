@@ -26,6 +26,7 @@ class NovelAdjAndNoun(NovelAdj):
     number = 8
     title = "Novel Concept Grounding (adjectives and nouns)"
     version = 1
+    levels = ("L4",)
 
     def prompt_template(self, draw: Draw) -> str:
         n1, n2 = draw.sample(NOUNS, 2)

@@ -7,9 +7,9 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 from nlap_local.env.source import OracleEpisode
-from nlap_local.tasks import TASK_IDS, canonical, get_task
+from nlap_local.tasks import TASK_IDS, canonical, get_task, tasks_at
 from nlap_local.tasks.placement import SamplingError
-from nlap_local.tasks.pools import LEVEL_TASKS, check_level
+from nlap_local.tasks.pools import check_level
 
 
 @dataclass
@@ -58,15 +58,13 @@ def plan(tasks: Sequence[str] | None, levels: Sequence[str]) -> list[tuple[str, 
     With all tasks, pairs that do not exist are skipped; a task named explicitly that exists at none
     of the chosen levels is an error.
     """
-    for level in levels:
-        if level not in LEVEL_TASKS:
-            check_level(TASK_IDS[0], level)
+    at = {level: tasks_at(level) for level in levels}
     ids = list(TASK_IDS) if tasks is None else [canonical(t) for t in tasks]
     if tasks is not None:
         for task in ids:
-            if not any(task in LEVEL_TASKS[lv] for lv in levels):
-                check_level(task, levels[0])
-    return [(t, lv) for lv in levels for t in ids if t in LEVEL_TASKS[lv]]
+            if not any(task in at[lv] for lv in levels):
+                check_level(task, levels[0], get_task(task).levels)
+    return [(t, lv) for lv in levels for t in ids if t in at[lv]]
 
 
 def run_table(pairs: Iterable[tuple[str, str]], seeds: Sequence[int],

@@ -9,6 +9,7 @@ from nlap_local.env.actions import StepResult
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.common import into
 from nlap_local.tasks.placement import rest_z, sample_size
+from nlap_local.tasks.pools import BASES_5, DRAGGED_18, FIRST_HALF, SECOND_HALF, Pools
 from nlap_local.tasks.prompt import fill, object_image
 from nlap_local.tasks.spec import EpisodeSpec, TablePose
 
@@ -42,6 +43,8 @@ class PickInOrderThenRestore(Task):
     template = ("Put {dragged_obj} into {base_obj_1} then {base_obj_2}. Finally restore it into its original "
                 "container.")
     distractor_check = "none"
+    default_pools = Pools(DRAGGED_18, BASES_5, FIRST_HALF, SECOND_HALF)
+    novel_bases = ("pallet",)
 
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
         p = draw.pools

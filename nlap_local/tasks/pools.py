@@ -1,11 +1,12 @@
-"""Shape and texture pools per task and generalization level (spec 3.5, 5 and 6), as plain data."""
+"""The shape and texture pools the tasks draw from (spec 3.5, 5 and 6), as plain data; tasks pick theirs."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 from nlap_local.core.errors import UnknownNameError
-from nlap_local.sim.vocab import ASYMMETRIC_SHAPES, LIGHT_DARK_TEXTURES, NORMAL_TEXTURES
+from nlap_local.sim.vocab import NORMAL_TEXTURES
 
 LEVEL_NAMES = {
     "L1": "placement_generalization",
@@ -61,6 +62,11 @@ COLOR_SUBSET_1_WITH_DARK = (
     "green and purple polka dot", "dark green and purple polka dot", "blue and purple polka dot",
     "dark blue and purple polka dot", "purple swirl", "dark purple swirl", "blue swirl", "dark blue swirl")
 
+# (dragged, base) textures at L1 and at L2, which swaps the two colour sets (spec 6)
+TRAINING_TEXTURES = ((COLOR_SET_1, COLOR_SET_2), (COLOR_SET_2, COLOR_SET_1))
+# tasks with one texture pool keep the base pool at its default, which they never read
+ONE_POOL_TRAINING_TEXTURES = ((COLOR_SET_1, SECOND_HALF), (COLOR_SET_2, SECOND_HALF))
+
 # Held out of training (spec 3.5): L3 swaps these in.
 NOVEL_DRAGGED = ("letter R", "diamond", "hexagon", "round", "star")
 NOVEL_BASES = ("pallet", "pan")
@@ -81,81 +87,9 @@ class Pools:
     base_textures: tuple[str, ...] = SECOND_HALF
 
 
-DEFAULTS: dict[str, Pools] = {
-    "visual_manipulation": Pools(DRAGGED_19, BASES_6, FIRST_HALF, SECOND_HALF),
-    "scene_understanding": Pools(DRAGGED_19, BASES_6, FIRST_HALF, SECOND_HALF),
-    "rotate": Pools(ASYMMETRIC_SHAPES, (), ALL_TEXTURES),
-    "rearrange": Pools(DRAGGED_19, (), ALL_TEXTURES),
-    "rearrange_then_restore": Pools(DRAGGED_19, (), ALL_TEXTURES),
-    "novel_adj": Pools(DRAGGED_18, BASES_6, LIGHT_DARK_TEXTURES, SECOND_HALF),
-    "novel_noun": Pools(DRAGGED_19, BASES_6, FIRST_HALF, SECOND_HALF),
-    "novel_adj_and_noun": Pools(DRAGGED_18, BASES_6, LIGHT_DARK_TEXTURES, SECOND_HALF),
-    "twist": Pools(ASYMMETRIC_SHAPES, (), ALL_TEXTURES),
-    "follow_motion": Pools(DRAGGED_19, (), ALL_TEXTURES),
-    "follow_order": Pools(DRAGGED_19, (), ALL_TEXTURES),
-    "sweep_without_exceeding": Pools(("small block",), (), FIRST_HALF, SECOND_HALF),
-    "sweep_without_touching": Pools(("small block",), (), FIRST_HALF, SECOND_HALF),
-    "same_texture": Pools(SAME_PROFILE_19, BASES_6, FIRST_HALF, SECOND_HALF),
-    "same_shape": Pools(SAME_PROFILE_19, BASES_6, FIRST_HALF, SECOND_HALF),
-    "manipulate_old_neighbor": Pools(DRAGGED_19, BASES_6, FIRST_HALF, SECOND_HALF),
-    "pick_in_order_then_restore": Pools(DRAGGED_18, BASES_5, FIRST_HALF, SECOND_HALF),
-}
-
-TRAINING_TASKS = ("sweep_without_exceeding", "rotate", "scene_understanding", "visual_manipulation", "twist",
-                  "novel_adj", "novel_noun", "follow_order", "rearrange", "manipulate_old_neighbor",
-                  "pick_in_order_then_restore", "rearrange_then_restore", "same_shape")
-HELD_OUT_TASKS = ("sweep_without_touching", "novel_adj_and_noun", "follow_motion", "same_texture")
-LEVEL_TASKS: dict[str, tuple[str, ...]] = {
-    "L1": TRAINING_TASKS,
-    "L2": TRAINING_TASKS,
-    "L3": tuple(t for t in TRAINING_TASKS if t != "sweep_without_exceeding"),
-    "L4": HELD_OUT_TASKS,
-}
-
-
-def _l1(task: str, swap: bool) -> Pools:
-    """Training pools (L1), or L2's with the two colour sets swapped."""
-    drag, base = (COLOR_SET_2, COLOR_SET_1) if swap else (COLOR_SET_1, COLOR_SET_2)
-    if task in ("rotate", "twist"):
-        return Pools(DRAGGED_OBJ_ASYMMETRIC, (), drag)
-    if task in ("follow_order", "rearrange", "rearrange_then_restore"):
-        return Pools(DRAGGED_OBJ, (), drag)
-    if task == "novel_adj":
-        return Pools(NOVEL_ADJ_DRAGGED, BASE_OBJ, COLOR_SUBSET_1_WITH_DARK if swap else COLOR_SET_1_WITH_DARK, base)
-    if task == "same_shape":
-        return Pools(SAME_SHAPE_DRAGGED, BASE_OBJ, drag, base)
-    if task == "sweep_without_exceeding":
-        return Pools(("small block",), (), drag, base)
-    return Pools(DRAGGED_OBJ, BASE_OBJ, drag, base)
-
-
-def _l3(task: str) -> Pools:
-    """Novel shapes and bases over the task's default textures."""
-    default = DEFAULTS[task]
-    shapes = {"rotate": ("letter R",), "twist": ("letter R",), "same_shape": NOVEL_SAME_SHAPE}.get(task, NOVEL_DRAGGED)
-    bases = ("pallet",) if task == "pick_in_order_then_restore" else NOVEL_BASES
-    return replace(default, dragged_shapes=shapes, base_shapes=bases if default.base_shapes else ())
-
-
-def check_level(task: str, level: str) -> None:
-    """Raise UnknownNameError unless `task` is evaluated at `level`."""
-    if level not in LEVEL_TASKS:
-        raise UnknownNameError(f"Unknown level '{level}'. Known: L1, L2, L3, L4.")
-    if task not in LEVEL_TASKS[level]:
-        have = ", ".join(lv for lv, tasks in LEVEL_TASKS.items() if task in tasks)
-        raise UnknownNameError(f"Task '{task}' is not part of level {level}; it exists at {have}.")
-
-
-def pools_for(task: str, level: str) -> Pools:
-    """The pools task `task` draws from at `level` (L1..L4)."""
-    check_level(task, level)
-    if level in ("L1", "L2"):
-        return _l1(task, swap=level == "L2")
-    if level == "L3":
-        return _l3(task)
-    return DEFAULTS[task]
-
-
-def levels_of(task: str) -> tuple[str, ...]:
-    """The levels a task is evaluated at."""
-    return tuple(lv for lv, tasks in LEVEL_TASKS.items() if task in tasks)
+def check_level(task: str | None, level: str, levels: Sequence[str] = ()) -> None:
+    """Raise UnknownNameError unless `level` is a level and, given a task, one of its `levels`."""
+    if level not in LEVEL_NAMES:
+        raise UnknownNameError(f"Unknown level '{level}'. Known: {', '.join(LEVEL_NAMES)}.")
+    if task is not None and level not in levels:
+        raise UnknownNameError(f"Task '{task}' is not part of level {level}; it exists at {', '.join(levels)}.")

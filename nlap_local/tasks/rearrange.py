@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from nlap_local.tasks.base import Draw, Task, conflicts
 from nlap_local.tasks.placement import Occupancy, rest_z, sample_pose
+from nlap_local.tasks.pools import ALL_TEXTURES, DRAGGED_19, ONE_POOL_TRAINING_TEXTURES, Pools
 from nlap_local.tasks.prompt import fill, resting, scene_image
 from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, Prompt, TablePose, Target
 
@@ -29,6 +30,8 @@ class Rearrange(Task):
     oracle_max_steps = 5
     template = "Rearrange to this {scene}."
     distractor_check = "at_end"
+    default_pools = Pools(DRAGGED_19, (), ALL_TEXTURES)
+    training_textures = ONE_POOL_TRAINING_TEXTURES
 
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
         targets, starts = self.layout(draw)

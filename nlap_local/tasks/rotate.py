@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 
+from nlap_local.sim.vocab import ASYMMETRIC_SHAPES
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.common import ROT_EPS
+from nlap_local.tasks.pools import ALL_TEXTURES, DRAGGED_OBJ_ASYMMETRIC, ONE_POOL_TRAINING_TEXTURES, Pools
 from nlap_local.tasks.prompt import fill, object_image
 from nlap_local.tasks.spec import EpisodeSpec, Goal, Target
 
@@ -30,6 +32,10 @@ class Rotate(Task):
     template = "Rotate the {dragged_obj} {angle_in_degree} degrees."
     distractor_yaw = True
     rotates = True
+    default_pools = Pools(ASYMMETRIC_SHAPES, (), ALL_TEXTURES)
+    training_shapes = DRAGGED_OBJ_ASYMMETRIC
+    training_textures = ONE_POOL_TRAINING_TEXTURES
+    novel_shapes = ("letter R",)
 
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
         p = draw.pools

@@ -5,6 +5,7 @@ from __future__ import annotations
 from nlap_local.sim.vocab import SHAPES
 from nlap_local.tasks.base import Draw
 from nlap_local.tasks.placement import SamplingError
+from nlap_local.tasks.pools import NOVEL_SAME_SHAPE, SAME_SHAPE_DRAGGED
 from nlap_local.tasks.same_texture import SameTexture
 from nlap_local.tasks.spec import ObjectSpec
 
@@ -25,6 +26,9 @@ class SameShape(SameTexture):
     title = "Visual Reasoning (same profile)"
     version = 1
     template = "Put all objects with the same profile as {base_obj} into it."
+    levels = ("L1", "L2", "L3")
+    training_shapes = SAME_SHAPE_DRAGGED
+    novel_shapes = NOVEL_SAME_SHAPE
 
     def objects(self, draw: Draw, base: ObjectSpec) -> tuple[list[tuple[str, str]], tuple[str, str]]:
         p = draw.pools

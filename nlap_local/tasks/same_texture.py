@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.common import into
 from nlap_local.tasks.placement import SamplingError
+from nlap_local.tasks.pools import BASES_6, FIRST_HALF, SAME_PROFILE_19, SECOND_HALF, Pools
 from nlap_local.tasks.prompt import fill, object_image
 from nlap_local.tasks.spec import EpisodeSpec, ObjectSpec
 
@@ -30,6 +33,8 @@ class SameTexture(Task):
     oracle_max_steps = 4
     moves_unnamed = True
     template = "Put all objects with the same texture as {base_obj} into it."
+    levels: ClassVar[tuple[str, ...]] = ("L4",)  # annotated: same_shape, a subclass, has three
+    default_pools = Pools(SAME_PROFILE_19, BASES_6, FIRST_HALF, SECOND_HALF)
 
     def generate(self, draw: Draw, seed: int) -> EpisodeSpec:
         p = draw.pools

@@ -31,6 +31,7 @@ class SweepWithoutExceeding(SweepTask):
     title = "Visual Constraint Satisfaction"
     version = 1
     oracle_max_steps = 8
+    levels = ("L1", "L2")
     template = "Sweep {det} {swept_obj} into {bounds} without exceeding {constraint}."
     verb = "exceeded"
     distractor_spread = 0.09

@@ -33,6 +33,7 @@ class SweepWithoutTouching(SweepTask):
     title = "Visual Constraint Satisfaction (obstacle)"
     version = 1
     oracle_max_steps = 14
+    levels = ("L4",)
     template = "Sweep {det} {swept_obj} into {bounds} without touching {constraint}."
     verb = "touched"
     distractor_spread = 0.18

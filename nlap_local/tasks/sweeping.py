@@ -14,6 +14,7 @@ from nlap_local.sim.spatula import BLADE_HALF, PUSH_END_OFFSET, PUSH_START_OFFSE
 from nlap_local.tasks.base import Draw, Task
 from nlap_local.tasks.goals import in_workspace
 from nlap_local.tasks.placement import rest_z
+from nlap_local.tasks.pools import FIRST_HALF, SECOND_HALF, Pools
 from nlap_local.tasks.prompt import fill, object_image
 from nlap_local.tasks.spec import EpisodeSpec, Goal, ObjectSpec, TablePose, Zone
 
@@ -100,6 +101,8 @@ class SweepTask(Task):
 
     primitive = SWEEP
     moves_unnamed = True
+    default_pools = Pools(("small block",), (), FIRST_HALF, SECOND_HALF)
+    training_shapes = ("small block",)
     verb: str
     distractor_spread: float
     rect_size: tuple[float, float]

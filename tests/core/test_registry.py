@@ -74,6 +74,15 @@ def test_an_unknown_registry_name_suggests_ids_and_aliases() -> None:
         CODECS["b6"]
 
 
+def test_an_entry_registered_for_a_block_is_the_last_one_until_the_block_ends() -> None:
+    with CODECS.registered("json_dump", "json:dump"):
+        assert list(CODECS)[-1] == "json_dump" and CODECS.load("json_dump") is json.dump
+        with pytest.raises(ValueError, match="codec name 'dumps' is already registered"), \
+                CODECS.registered("dumps", "json:dumps"):
+            pass
+    assert "json_dump" not in CODECS and len(CODECS) == 3
+
+
 def test_a_name_used_as_id_and_alias_is_refused() -> None:
     with pytest.raises(ValueError, match=r"codec names used both as id and alias: \['a'\]"):
         LazyRegistry("codec", {"a": "json:dumps"}, aliases={"a": "a"})

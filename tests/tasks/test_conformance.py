@@ -43,6 +43,21 @@ def test_check_task_reports_what_is_wrong() -> None:
     assert not report.ok and ("oracle", "L1") not in messages
 
 
+class _Narrow(Rotate):
+    levels = ("L1",)
+
+
+class _Shuffled(Rotate):
+    levels = ("L2", "L1")
+
+
+def test_check_task_compares_levels_with_the_registered_class() -> None:
+    [narrow] = [r.detail for r in check_task(_Narrow(), seeds=(0,), simulate=False).failures]
+    assert narrow == "its levels ('L1',) are not its registered class's ('L1', 'L2', 'L3')"
+    [shuffled] = [r.detail for r in check_task(_Shuffled(), seeds=(0,), simulate=False).failures]
+    assert shuffled == "its levels ('L2', 'L1') are not some of L1, L2, L3, L4 in that order"
+
+
 def test_prompt_templates_verbatim() -> None:
     texts = {t: get_task(t).sample(0, get_task(t).levels[0]).prompt.text for t in TASK_IDS}
     assert texts["visual_manipulation"] == "Put the {dragged_obj_1} into the {base_obj}."

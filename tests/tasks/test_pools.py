@@ -4,19 +4,29 @@ from __future__ import annotations
 
 import pytest
 
+from nlap_local.core.errors import UnknownNameError
 from nlap_local.sim.vocab import SHAPES, TEXTURES
-from nlap_local.tasks import TASK_IDS, get_task
+from nlap_local.tasks import get_task, tasks_at
 from nlap_local.tasks import pools as P
-from nlap_local.tasks.pools import LEVEL_TASKS, pools_for
+from nlap_local.tasks.pools import LEVEL_NAMES, check_level
 
-ALL_PAIRS = [(t, lv) for lv in ("L1", "L2", "L3", "L4") for t in TASK_IDS if t in LEVEL_TASKS[lv]]
+ALL_PAIRS = [(t, lv) for lv in LEVEL_NAMES for t in tasks_at(lv)]
 
 
 def test_level_membership() -> None:
-    assert len(LEVEL_TASKS["L1"]) == len(LEVEL_TASKS["L2"]) == 13
-    assert len(LEVEL_TASKS["L3"]) == 12 and "sweep_without_exceeding" not in LEVEL_TASKS["L3"]
-    assert set(LEVEL_TASKS["L4"]) == {"sweep_without_touching", "novel_adj_and_noun", "follow_motion", "same_texture"}
+    assert len(tasks_at("L1")) == len(tasks_at("L2")) == 13
+    assert len(tasks_at("L3")) == 12 and "sweep_without_exceeding" not in tasks_at("L3")
+    assert set(tasks_at("L4")) == {"sweep_without_touching", "novel_adj_and_noun", "follow_motion", "same_texture"}
     assert len(ALL_PAIRS) == 42
+
+
+def test_a_level_a_task_lacks_and_an_unknown_level_are_refused() -> None:
+    with pytest.raises(UnknownNameError, match="is not part of level L1; it exists at L4"):
+        get_task("follow_motion").pools("L1")
+    with pytest.raises(UnknownNameError, match="it exists at L1, L2, L3"):
+        check_level("rotate", "L4", get_task("rotate").levels)
+    with pytest.raises(UnknownNameError, match="Known: L1, L2, L3, L4"):
+        tasks_at("L5")
 
 
 def test_pool_sizes_and_names() -> None:
@@ -31,7 +41,7 @@ def test_pool_sizes_and_names() -> None:
 
 @pytest.mark.parametrize(("task", "level"), ALL_PAIRS)
 def test_episodes_draw_only_from_their_level_pools(task: str, level: str) -> None:
-    pools = pools_for(task, level)
+    pools = get_task(task).pools(level)
     shapes = {*pools.dragged_shapes, *pools.base_shapes, "three-sided rectangle", "line"}
     textures = {*pools.dragged_textures, *pools.base_textures, "gray"}
     for seed in range(4):
@@ -44,20 +54,20 @@ def test_episodes_draw_only_from_their_level_pools(task: str, level: str) -> Non
 
 def test_l3_uses_only_novel_shapes_and_l1_none() -> None:
     novel = {*P.NOVEL_DRAGGED, *P.NOVEL_BASES}
-    for task in LEVEL_TASKS["L3"]:
+    for task in tasks_at("L3"):
         for seed in range(3):
             spec = get_task(task).sample(seed, "L3")
             dragged = [o for o in spec.objects if SHAPES[o.shape].role == "dragged" and o.shape != "shorter block"]
             bases = [o for o in spec.objects if SHAPES[o.shape].role == "base"]
             assert all(o.shape in novel for o in dragged + bases), task
-    for task in LEVEL_TASKS["L1"]:
+    for task in tasks_at("L1"):
         spec = get_task(task).sample(0, "L1")
         assert not any(o.shape in novel for o in spec.objects), task
 
 
 def test_l2_swaps_the_colour_sets() -> None:
-    assert pools_for("visual_manipulation", "L2").dragged_textures == P.COLOR_SET_2
-    assert pools_for("visual_manipulation", "L2").base_textures == P.COLOR_SET_1
-    assert pools_for("novel_adj", "L2").dragged_textures == P.COLOR_SUBSET_1_WITH_DARK
-    assert pools_for("rotate", "L3").dragged_shapes == ("letter R",)
-    assert pools_for("pick_in_order_then_restore", "L3").base_shapes == ("pallet",)
+    assert get_task("visual_manipulation").pools("L2").dragged_textures == P.COLOR_SET_2
+    assert get_task("visual_manipulation").pools("L2").base_textures == P.COLOR_SET_1
+    assert get_task("novel_adj").pools("L2").dragged_textures == P.COLOR_SUBSET_1_WITH_DARK
+    assert get_task("rotate").pools("L3").dragged_shapes == ("letter R",)
+    assert get_task("pick_in_order_then_restore").pools("L3").base_shapes == ("pallet",)

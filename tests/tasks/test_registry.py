@@ -23,6 +23,7 @@ SWEEPS = {"sweep_without_exceeding", "sweep_without_touching"}
 def test_exactly_the_17_tasks_in_spec_order() -> None:
     assert list(TASK_IDS) == SPEC_ORDER
     assert [NUMBERS[t] for t in SPEC_ORDER] == list(range(1, 18))
+    assert [canonical(f"task{n:02d}") for n in range(1, 18)] == SPEC_ORDER
 
 
 @pytest.mark.parametrize("task_id", SPEC_ORDER)
@@ -63,7 +64,7 @@ def test_unknown_name_suggests_the_closest() -> None:
 
 def test_importing_tasks_and_all_classes_does_not_load_pybullet() -> None:
     code = ("import sys, json; import nlap_local.tasks as t, nlap_local.tasks.spec, nlap_local.tasks.pools; "
-            "[t.get_task(i).sample(0, t.get_task(i).levels[0]) for i in t.TASK_IDS]; "
+            "[t.get_task(i).sample(0, t.get_task(i).levels[0]) for i in t.TASK_IDS]; t.tasks_at('L4'); "
             "print(json.dumps('pybullet' in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert json.loads(out.stdout) is False
