@@ -66,7 +66,7 @@ bench: $(VENV)/.stamp-dev
 # The golden files (the describers' texts; every task's version and episodes): regenerate after a
 # deliberate change (bump the task's version first), then review `git diff fixtures/`. No test writes them.
 golden: $(VENV)/.stamp-dev
-	$(BIN)/python -m nlap_local.perception.golden fixtures/descriptions
+	$(BIN)/python -m nlap_local.eval.describe fixtures/descriptions
 	$(BIN)/python -m nlap_local.tasks.golden fixtures/tasks/golden_episodes.json
 
 clean-venv:

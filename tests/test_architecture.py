@@ -13,7 +13,9 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "nlap_local"
 HEAVY = ("pybullet", "torch", "transformers", "llama_cpp", "llguidance")
 
-# core <- sim <- tasks <- perception <- policy <- eval <- cli; core <- backends (policy receives a Backend)
+# core <- env <- sim <- tasks <- perception <- policy <- eval <- benchmarks <- cli; core <- backends (policy
+# receives a Backend). env is the agent/benchmark line: every layer above it may name its types.
+BELOW_POLICY = {"core", "env", "sim", "tasks", "perception", "backends", "policy"}
 ALLOWED = {
     "core": {"core"},
     "env": {"core", "env"},
@@ -21,9 +23,10 @@ ALLOWED = {
     "tasks": {"core", "env", "sim", "tasks"},
     "perception": {"core", "env", "sim", "tasks", "perception"},
     "backends": {"core", "backends"},
-    "policy": {"core", "env", "sim", "tasks", "perception", "backends", "policy"},
-    "eval": {"core", "env", "sim", "tasks", "perception", "backends", "policy", "eval"},
-    "cli": {"core", "env", "sim", "tasks", "perception", "backends", "policy", "eval", "cli"},
+    "policy": BELOW_POLICY,
+    "eval": BELOW_POLICY | {"eval"},
+    "benchmarks": BELOW_POLICY | {"eval", "benchmarks"},
+    "cli": BELOW_POLICY | {"eval", "benchmarks", "cli"},
 }
 # Modules a user or a planner test imports without wanting the simulator or a model runtime.
 LIGHT = [
@@ -34,6 +37,8 @@ LIGHT = [
     "nlap_local.backends.protocol", "nlap_local.backends.constraint", "nlap_local.backends.factory",
     "nlap_local.perception.space", "nlap_local.tasks.pools", "nlap_local.policy.schema",
     "nlap_local.eval.store", "nlap_local.eval.stats", "nlap_local.eval.paper", "nlap_local.eval.figure_data",
+    "nlap_local.env", "nlap_local.env.actions", "nlap_local.env.view", "nlap_local.env.privileged",
+    "nlap_local.env.source", "nlap_local.benchmarks", "nlap_local.eval.benches",
 ]
 
 
@@ -201,3 +206,65 @@ def test_pybullet_is_imported_only_through_sim_bullet() -> None:
             if any(n.split(".")[0] == "pybullet" for n in names):
                 direct.append(str(path.relative_to(PACKAGE.parent)))
     assert set(direct) == {"nlap_local/sim/bullet.py"}
+
+
+# ------------------------------------------------------------------------------------- the agent/benchmark line
+
+# What only the benchmark knows: its tasks, its privileged access and the simulator's internals. An agent (a
+# policy, a describer that works from the view) reaches none of it; the simulator's vocabulary and camera
+# geometry are facts every agent may know.
+BENCHMARK_SIDE = ("nlap_local.tasks", "nlap_local.env.privileged", "nlap_local.perception.ground_truth",
+                  "nlap_local.sim")
+AGENT_MAY_KNOW = ("nlap_local.sim.vocab", "nlap_local.sim.camera")
+# Describers handed the privileged side by name: ground truth reads it, and the protocol and the noise wrapper
+# pass it on (the type only, under TYPE_CHECKING).
+PRIVILEGED_DESCRIBER = "perception/ground_truth.py"
+PASSES_PRIVILEGED_ON = {"perception/__init__.py", "perception/base.py", "perception/noisy.py"}
+
+
+def type_checking_lines(tree: ast.AST) -> set[int]:
+    """The lines of imports inside `if TYPE_CHECKING:` blocks (names for annotations, nothing at run time)."""
+    lines: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            for inner in node.body:
+                lines |= {n.lineno for n in ast.walk(inner) if isinstance(n, ast.Import | ast.ImportFrom)}
+    return lines
+
+
+def benchmark_imports(path: Path) -> list[tuple[int, str, bool]]:
+    """(line, module, type-only) for every import of the benchmark's side in the file."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    typing_only = type_checking_lines(tree)
+    found = []
+    for node in ast.walk(tree):
+        names = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+            [node.module] if isinstance(node, ast.ImportFrom) and node.module else [])
+        for name in names:
+            known = name in AGENT_MAY_KNOW or any(name.startswith(m + ".") for m in AGENT_MAY_KNOW)
+            if not known and any(name == m or name.startswith(m + ".") for m in BENCHMARK_SIDE):
+                found.append((node.lineno, name, node.lineno in typing_only))
+    return found
+
+
+AGENT_MODULES = [p for p in modules() if layer_of(p) in ("policy", "perception")]
+
+
+@pytest.mark.parametrize("path", AGENT_MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_the_agent_side_imports_nothing_only_the_benchmark_knows(path: Path) -> None:
+    where = str(path.relative_to(PACKAGE))
+    if where == PRIVILEGED_DESCRIBER:
+        return
+    for line, name, type_only in benchmark_imports(path):
+        passes_on = type_only and name == "nlap_local.env.privileged" and where in PASSES_PRIVILEGED_ON
+        assert passes_on, f"nlap_local/{where}:{line}: an agent-side module must not import {name}"
+
+
+def test_the_agent_side_guard_catches_a_violation(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.py"
+    bad.write_text("from typing import TYPE_CHECKING\nfrom nlap_local.sim.vocab import SHAPES\n"
+                   "from nlap_local.tasks.episode import Episode\n"
+                   "if TYPE_CHECKING:\n    from nlap_local.env.privileged import Privileged\n"
+                   "def f():\n    import nlap_local.sim.world\n")
+    assert benchmark_imports(bad) == [(3, "nlap_local.tasks.episode", False),
+                                      (5, "nlap_local.env.privileged", True), (7, "nlap_local.sim.world", False)]

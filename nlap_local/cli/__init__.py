@@ -21,6 +21,7 @@ COMMANDS = {
     "oracle": "nlap_local.cli.tasks:oracle",
     "show": "nlap_local.cli.tasks:show",
     "describe": "nlap_local.cli.describe:describe",
+    "describers": "nlap_local.cli.describers:describers",
     "episode": "nlap_local.cli.episode:episode",
     "eval": "nlap_local.cli.eval:eval_command",
     "report": "nlap_local.cli.eval:report",

@@ -39,7 +39,7 @@ def backends(models: tuple[str, ...], backends: tuple[str, ...], tokens: int, re
             if backend not in entry.backends:
                 continue
             note(f"bench {entry.id} on {backend}")
-            command = [sys.executable, "-m", "nlap_local.backends.bench", "--model", entry.id, "--backend", backend,
+            command = [sys.executable, "-m", "nlap_local.benchmarks.backends", "--model", entry.id, "--backend", backend,
                        "--tokens", str(tokens), "--repeats", str(repeats)]
             done = subprocess.run(command, capture_output=True, text=True, check=False)
             lines = done.stdout.strip().splitlines()

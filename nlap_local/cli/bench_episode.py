@@ -35,8 +35,8 @@ def bench_episode(model: str | None, config_path: Path | None, episodes: int, re
     time / raw LLM time (target <= 1.10). Run it alone on the machine (under the shared lock).
     """
     from nlap_local.backends.catalog import DEFAULT_MODEL
+    from nlap_local.benchmarks.episode import measure
     from nlap_local.core.paths import REPO_DIR
-    from nlap_local.eval.bench_episode import measure
     from nlap_local.eval.sweep import load_sweep
 
     if episodes < 1 or repeats < 1:
@@ -76,7 +76,7 @@ def bench_episode(model: str | None, config_path: Path | None, episodes: int, re
 
 def _throughput(config: object, model: str, episodes: int, repeats: int, parallel: int, fast_forward: bool,
                 raw: bool, as_json: bool) -> None:
-    from nlap_local.eval.bench_episode import measure_parallel
+    from nlap_local.benchmarks.episode import measure_parallel
 
     result = measure_parallel(config, model, episodes, repeats, parallel,  # type: ignore[arg-type]
                               fast_forward=fast_forward, raw=raw, progress=note)

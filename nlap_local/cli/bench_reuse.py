@@ -23,8 +23,8 @@ def bench_reuse(model: str | None, config_paths: tuple[Path, ...], as_json: bool
     (`nlap eval` prints it)."""
     from nlap_local.backends.catalog import DEFAULT_MODEL, get_entry
     from nlap_local.backends.llamacpp import LlamaTokenizer
+    from nlap_local.benchmarks.reuse import condition_major, floor, in_order, sweep_prompts
     from nlap_local.core.paths import REPO_DIR
-    from nlap_local.eval.reuse import condition_major, floor, in_order, sweep_prompts
     from nlap_local.eval.sweep import load_sweep
 
     entry = get_entry(model or DEFAULT_MODEL)

@@ -27,7 +27,7 @@ def bench_stages(model: str, condition: str, seeds: int, task_ids: tuple[str, ..
     from nlap_local.backends.catalog import get_entry
     from nlap_local.backends.guidance import require_llguidance
     from nlap_local.backends.llamacpp import LlamaTokenizer
-    from nlap_local.eval.bench_stages import answer_cost, perfect_answers, summary
+    from nlap_local.benchmarks.stages import answer_cost, perfect_answers, summary
     from nlap_local.tasks import TASK_IDS, get_task
 
     tasks = [get_task(t).id for t in task_ids] if task_ids else list(TASK_IDS)

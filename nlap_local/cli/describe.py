@@ -4,17 +4,7 @@ from __future__ import annotations
 
 import click
 
-from nlap_local.cli.output import emit_json, json_option
-
-
-def _options(pairs: tuple[str, ...]) -> dict[str, object]:
-    out: dict[str, object] = {}
-    for pair in pairs:
-        key, eq, value = pair.partition("=")
-        if not eq or not key.strip():
-            raise click.BadParameter(f"expected KEY=VALUE, got {pair!r}", param_hint="--option")
-        out[key.strip()] = value
-    return out
+from nlap_local.cli.output import emit_json, json_option, option_pairs
 
 
 @click.command("describe")
@@ -24,26 +14,28 @@ def _options(pairs: tuple[str, ...]) -> dict[str, object]:
               help="Generalization level (default: the first level the task exists at).")
 @click.option("--describer", "describer_name", default="ground_truth", show_default=True,
               help="Describer: ground_truth (simulator truth, the default) or noisy (seeded errors on top).")
-@click.option("--option", "-o", "option_pairs", multiple=True, metavar="KEY=VALUE",
+@click.option("--option", "-o", "pairs", multiple=True, metavar="KEY=VALUE",
               help="A describer option, repeatable: noisy takes p_texture, p_shape, p_drop (probabilities), "
                    "sigma (position jitter in LLM units), sigma_rotation (degrees) and base; ground_truth "
                    "takes rotation (true/false/auto).")
 @click.option("--noise-seed", type=int, default=None, help="Seed of the describer's own errors (default: the episode seed).")
+@click.option("--bench", default="kit", show_default=True, help="Episode source (kit: the kit's re-created VIMA-Bench).")
 @json_option
-def describe(task_name: str, seed: int, level: str | None, describer_name: str, option_pairs: tuple[str, ...],
-             noise_seed: int | None, as_json: bool) -> None:
+def describe(task_name: str, seed: int, level: str | None, describer_name: str, pairs: tuple[str, ...],
+             noise_seed: int | None, bench: str, as_json: bool) -> None:
     """Print the episode's description: the prompt, every prompt image's objects and the current scene's
     objects, byte for byte as the planner's prompt shows them. With --json, one JSON document that also
-    holds the side maps the LLM never sees (description id -> simulator body, -> episode object key)."""
-    from nlap_local.perception.golden import describe_seed
+    holds the side maps the LLM never sees (description id -> segmentation id, -> episode object key)."""
+    from nlap_local.eval.describe import describe_seed
 
-    done = describe_seed(task_name, seed, level, describer_name, noise_seed=noise_seed, **_options(option_pairs))
+    done = describe_seed(task_name, seed, level, describer_name, noise_seed=noise_seed, bench=bench,
+                         options=option_pairs(pairs, "--option"))
     description = done.description
     if not as_json:
         click.echo(description.to_text())
         return
-    emit_json({"task": done.task, "level": done.level, "seed": done.seed, "describer": describer_name,
-               "options": dict(_options(option_pairs)), "noise_seed": noise_seed, "text": description.to_text(),
+    emit_json({"task": done.task, "level": done.level, "seed": done.seed, "bench": bench, "describer": describer_name,
+               "options": dict(option_pairs(pairs, "--option")), "noise_seed": noise_seed, "text": description.to_text(),
                "description": description.to_dict(),
-               "hidden": {"id_to_body": {str(k): v for k, v in description.id_to_body.items()},
+               "hidden": {"id_to_segm": {str(k): v for k, v in description.id_to_segm.items()},
                           "id_to_key": {str(k): v for k, v in description.id_to_key.items()}}})

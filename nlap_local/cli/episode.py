@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from nlap_local.cli.output import emit_json, emit_table, json_option
+from nlap_local.cli.output import emit_json, emit_table, json_option, option_pairs
 
 PERFECT = "perfect-text"  # the name `nlap eval` uses too
 PERFECT_NAMES = (PERFECT, "perfect_text", "perfect")
@@ -30,7 +30,11 @@ PERFECT_NAMES = (PERFECT, "perfect_text", "perfect")
               help="Whose example to show: 'same_task' or a task id (default: the paper's table).")
 @click.option("--reasoning-mode", type=click.Choice(["field", "prefix"]), default=None,
               help="Reasoning as the first JSON field, or free text before the JSON (default: the condition's).")
-@click.option("--describer", default="ground_truth", show_default=True, help="Describer name.")
+@click.option("--describer", default="ground_truth", show_default=True,
+              help="Describer: a name, or a label with options (noisy:p_shape=0.2).")
+@click.option("--describer-option", "-o", "describer_options", multiple=True, metavar="KEY=VALUE",
+              help="An option of the describer, repeatable (noisy: p_texture, p_shape, p_drop, sigma, ...).")
+@click.option("--bench", default="kit", show_default=True, help="Episode source (kit: the kit's re-created VIMA-Bench).")
 @click.option("--max-tokens", type=click.IntRange(1, 32768), default=None,
               help="Completion token limit (default: the model's catalog [decoding]).")
 @click.option("--temperature", type=click.FloatRange(0), default=None, help="Sampling temperature; 0 is greedy.")
@@ -42,6 +46,7 @@ PERFECT_NAMES = (PERFECT, "perfect_text", "perfect")
 @json_option
 def episode(task_name: str, seed: int, level: str | None, model_id: str | None, backend: str | None,
             condition: str, example: str | None, reasoning_mode: str | None, describer: str,
+            describer_options: tuple[str, ...], bench: str,
             max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
             sampling_seed: int | None, save_dir: Path | None, as_json: bool) -> None:
     """Run one episode: describe the scene, prompt the model, parse and map its plan, execute it.
@@ -49,24 +54,27 @@ def episode(task_name: str, seed: int, level: str | None, model_id: str | None, 
     Decoding settings start from the model's catalog [decoding]; the flags override them.
     """
     from nlap_local.backends.catalog import DEFAULT_MODEL
+    from nlap_local.eval.benches import get_bench
     from nlap_local.eval.decoding import merge
-    from nlap_local.policy.planner import PlannerConfig
-    from nlap_local.policy.prompts import load_condition
-    from nlap_local.policy.rollout import run_episode
-    from nlap_local.tasks import canonical
+    from nlap_local.eval.rollout import run_episode
+    from nlap_local.perception import describer_spec
+    from nlap_local.policy.nlap import PlannerConfig
+    from nlap_local.policy.prompts import SAME_TASK, load_condition
 
-    task = canonical(task_name)
-    load_condition(condition)  # a wrong name fails before any model loads
-    if example not in (None, "same_task"):
-        canonical(example)
+    source = get_bench(bench)
+    task = source.canonical(task_name)
+    load_condition(condition)  # wrong names fail before any model loads
+    label = describer_spec(describer, option_pairs(describer_options, "--describer-option")).label
+    if example not in (None, SAME_TASK):
+        example = source.canonical(example)
     sampling = merge(None if model_id in PERFECT_NAMES else model_id or DEFAULT_MODEL,
                      {"max_tokens": max_tokens, "temperature": temperature, "top_p": top_p, "top_k": top_k,
                       "seed": sampling_seed})
     config = PlannerConfig(condition, example, reasoning_mode, sampling)
     model = _backend(model_id, backend, condition)
     try:
-        run = run_episode(task, level.upper() if level else None, seed, model, config, describer=describer,
-                          frames=save_dir is not None)
+        run = run_episode(task, level.upper() if level else None, seed, model, config, describer=label,
+                          bench=bench, frames=save_dir is not None)
     finally:
         if model is not None:
             model.close()
@@ -82,7 +90,7 @@ def _backend(model_id: str | None, backend: str | None, condition: str) -> Any:
         return None
     from nlap_local.backends.factory import load_backend
     from nlap_local.backends.options import LocalOptions
-    from nlap_local.policy.planners import context_window
+    from nlap_local.policy.policies import context_window
 
     window = context_window([condition])
     return load_backend(model_id, backend, options=LocalOptions(n_ctx=window) if window else None)
@@ -90,7 +98,7 @@ def _backend(model_id: str | None, backend: str | None, condition: str) -> Any:
 
 def _save(run: Any, folder: Path, model_id: str, config: Any) -> list[Path]:
     from nlap_local import __version__
-    from nlap_local.policy.transcript import save_run
+    from nlap_local.eval.transcript import save_run
 
     completion = run.result.completion
     provenance = {"model": model_id or completion.model, "backend": completion.backend,

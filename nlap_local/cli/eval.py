@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from nlap_local.cli.output import emit_json, json_option
+from nlap_local.cli.output import emit_json, json_option, option_pairs
 
 if TYPE_CHECKING:
     from nlap_local.eval.sweep import SweepConfig
@@ -33,6 +33,18 @@ def _config(config_path: Path | None, resume: Path | None, flags: dict[str, Any]
         return (validate(replace(saved, **given)) if given else saved), resume
     config = load_sweep(config_path) if config_path else SweepConfig(tasks=("paper",))
     return (validate(replace(config, **given)) if given or not config_path else config), None
+
+
+def _with_options(describers: tuple[str, ...], pairs: tuple[str, ...]) -> tuple[str, ...]:
+    """The --describer labels with every -o KEY=VALUE added to each (describers' names are never split at
+    commas: a label's options are)."""
+    from nlap_local.perception import describer_spec
+
+    options = option_pairs(pairs, "--describer-option")
+    if options and not describers:
+        raise click.BadParameter("give the describer the options are for with --describer",
+                                 param_hint="--describer-option")
+    return tuple(describer_spec(d, options).label for d in describers) if options else describers
 
 
 def _default_out(config: Any) -> Path:
@@ -64,7 +76,13 @@ def _default_out(config: Any) -> Path:
               help="Prompt condition: cot, no_cot, zero_shot; add our modes with +: +anchored, +anchored-point, "
               "+matching, +matching-first, +scN, +closed (e.g. cot+anchored+matching); cap-cot, cap-no_cot: code as policies "
               "(ours). Repeatable.")
-@click.option("--describer", "describers", multiple=True, help="Describer: ground_truth, noisy.")
+@click.option("--describer", "describers", multiple=True,
+              help="Describer: ground_truth, noisy, or a label with options (noisy:p_shape=0.2,sigma=8). Repeatable.")
+@click.option("--describer-option", "-o", "describer_options", multiple=True, metavar="KEY=VALUE",
+              help="An option for every --describer given (noisy: p_texture, p_shape, p_drop, sigma, "
+                   "sigma_rotation, base). Repeatable; for differently configured describers use labels.")
+@click.option("--bench", "benches", multiple=True,
+              help="Episode source: kit (the kit's re-created VIMA-Bench, the default). Repeatable.")
 @click.option("--backend", default=None, help="Backend for the models (default: each catalog entry's first).")
 @click.option("--max-tokens", type=click.IntRange(1, 32768), default=None,
               help="Completion token limit (default: each model's catalog [decoding], then the sweep's).")
@@ -103,13 +121,14 @@ def _default_out(config: Any) -> Path:
 @json_option
 def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str, ...], levels: tuple[str, ...],
                  episodes: int | None, first_seed: int | None, models: tuple[str, ...],
-                 conditions: tuple[str, ...], describers: tuple[str, ...], backend: str | None,
+                 conditions: tuple[str, ...], describers: tuple[str, ...], describer_options: tuple[str, ...],
+                 benches: tuple[str, ...], backend: str | None,
                  max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
                  sampling_seed: int | None, parallel: int | None, n_ctx: int | None, workers: int | None,
                  executor: str | None, address: str | None, transcripts: bool | None, gifs: bool | None,
                  out: Path | None, rerun_changed: bool, retry_errors: bool, make_report: bool, quiet: bool,
                  as_json: bool) -> None:
-    """Run a sweep: tasks x levels x episodes x models x conditions x describers, resumable.
+    """Run a sweep: benches x tasks x levels x episodes x models x conditions x describers, resumable.
 
     Every finished episode is appended to RUN/records.jsonl at once; Ctrl-C or a kill loses nothing, and
     the same command (or `nlap eval --resume RUN`) skips what is done. Example:
@@ -119,7 +138,8 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
     from nlap_local.eval.run import run_sweep
 
     flags = {"tasks": _split(tasks), "levels": _split(levels), "episodes": episodes, "first_seed": first_seed,
-             "models": _split(models), "conditions": _split(conditions), "describers": _split(describers),
+             "models": _split(models), "conditions": _split(conditions),
+             "describers": _with_options(describers, describer_options), "benches": _split(benches),
              "backend": backend, "max_tokens": max_tokens, "temperature": temperature, "top_p": top_p,
              "top_k": top_k, "sampling_seed": sampling_seed, "parallel": parallel, "n_ctx": n_ctx,
              "workers": workers, "executor": executor, "address": address, "transcripts": transcripts,

@@ -15,7 +15,7 @@ from nlap_local.core.errors import NlapError
 def bench_fuzz(cases: int, seed: int, as_json: bool) -> None:
     """Feed --cases adversarial texts (truncated, wrong types, NaN/huge numbers, unknown ids, deep nesting,
     non-UTF-8, prompt echoes, ...) through the planner; every case must end as a classified outcome."""
-    from nlap_local.policy.fuzz import run
+    from nlap_local.benchmarks.fuzz import run
 
     if cases < 1:
         raise NlapError(f"--cases must be at least 1, not {cases}.", hint="Pass e.g. --cases 10000.")

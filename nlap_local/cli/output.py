@@ -62,3 +62,14 @@ def human_bytes(size: int) -> str:
             return f"{value:.0f} {unit}" if unit == "B" else f"{value:.1f} {unit}"
         value /= 1000
     return f"{value:.1f} GB"
+
+
+def option_pairs(pairs: tuple[str, ...], flag: str) -> dict[str, object]:
+    """KEY=VALUE flags as a dict (values stay strings: the describer converts them)."""
+    out: dict[str, object] = {}
+    for pair in pairs:
+        key, eq, value = pair.partition("=")
+        if not eq or not key.strip():
+            raise click.BadParameter(f"expected KEY=VALUE, got {pair!r}", param_hint=flag)
+        out[key.strip()] = value
+    return out

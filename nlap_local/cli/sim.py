@@ -40,7 +40,7 @@ def render(seed: int, out_dir: Path, scenes: int, as_json: bool) -> None:
 @json_option
 def bench_sim(reps: int, seed: int, as_json: bool) -> None:
     """Medians over --reps of: scene build (6 objects), both renders, one pick-and-place, one sweep; and RSS."""
-    from nlap_local.sim.bench import run
+    from nlap_local.benchmarks.sim import run
 
     click.echo(f"benchmarking the simulator ({reps} repetitions) ...", err=True)
     rows, rss_mb = run(reps, seed)

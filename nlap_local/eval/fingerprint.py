@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from nlap_local.core.hashing import sha256_text
-from nlap_local.eval.sweep import NO_CONDITION, Cell, SweepConfig
+from nlap_local.eval.sweep import NO_CONDITION, ORACLE, Cell, SweepConfig
 
 FINGERPRINT_VERSION = 1  # bump when the settings below change meaning, so old fingerprints never match by accident
 
@@ -20,21 +20,26 @@ class Fingerprints:
         self._memo: dict[tuple[str, ...], dict[str, Any]] = {}
 
     def settings(self, cell: Cell) -> dict[str, Any]:
-        """What decides the cell's output beyond its key (task, level, seed, model, condition, describer):
-        the task's version and the hash of its sampling-and-check code; for a model also the weights'
+        """What decides the cell's output beyond its key (task, level, seed, model, condition, describer,
+        bench): what the bench says decides its episodes (the kit: the task's version and the hash of its
+        sampling-and-check code), every option of the configured describer, and for a model also the weights'
         sha256, the backend, the merged decoding settings and the prompt files' hash."""
-        memo_key = (cell.task, cell.model, cell.condition)
+        memo_key = (cell.task, cell.model, cell.condition, cell.describer, cell.bench)
         if memo_key not in self._memo:
             self._memo[memo_key] = self._settings(cell)
         return self._memo[memo_key]
 
     def _settings(self, cell: Cell) -> dict[str, Any]:
-        from nlap_local.tasks import TASKS, get_task
-        from nlap_local.tasks.version import code_hash
+        from nlap_local.eval.benches import KIT, get_bench
 
-        out: dict[str, Any] = {"fingerprint_version": FINGERPRINT_VERSION,
-                               "task_version": get_task(cell.task).version,
-                               "task_code": code_hash(TASKS[cell.task].partition(":")[0])}
+        bench = get_bench(cell.bench)
+        out: dict[str, Any] = {"fingerprint_version": FINGERPRINT_VERSION, **bench.settings(cell.task)}
+        if cell.bench != KIT:  # only when set: the kit's records from before benches keep their fingerprints
+            out["bench"] = cell.bench
+        if cell.model != ORACLE:  # the oracle reads no description
+            # every option, defaults included: the label names only those that differ, so a default that
+            # changes under the same label ("noisy:p_shape=0.2") is a changed setting, refused on resume
+            out["describer"] = describer_options(cell.describer)
         if cell.is_baseline:
             return out
         from nlap_local.backends.catalog import get_entry
@@ -47,7 +52,7 @@ class Fingerprints:
                     "backend": BACKENDS.canonical(self.config.backend or entry.backends[0]),
                     "decoding": as_record(merge(cell.model, self.config.decoding)),
                     "prompt": prompt_hash(cell.condition if cell.condition != NO_CONDITION else "zero_shot",
-                                          cell.task)})
+                                          bench.facts(cell.task).example_task)})
         if self.config.parallel > 1:  # batched matrix products may round differently (measured: docs/eval.md)
             out["parallel"] = self.config.parallel
         if self.config.n_ctx is not None:  # the KV buffer's size may change how attention rounds
@@ -56,6 +61,16 @@ class Fingerprints:
 
     def of(self, cell: Cell) -> str:
         return fingerprint(self.settings(cell))
+
+
+def describer_options(label: str) -> dict[str, Any]:
+    """Every option of the describer a label configures, by name, as JSON values (defaults included)."""
+    import dataclasses
+
+    from nlap_local.perception import describer_spec
+
+    made = describer_spec(label).make()
+    return {f.name: getattr(made, f.name) for f in dataclasses.fields(made)}  # type: ignore[arg-type]
 
 
 def fingerprint(settings: Mapping[str, Any]) -> str:

@@ -44,14 +44,17 @@ def require_ray() -> Any:
 
 def units(config: SweepConfig, todo: Sequence[Cell]) -> list[Unit]:
     """The model cells of `todo` in run order, cut into units (never across a model, example or condition)."""
-    from nlap_local.policy.prompts import example_for
+    from nlap_local.eval.benches import get_bench
+
+    def example(cell: Cell) -> str:
+        return get_bench(cell.bench).facts(cell.task).example_task
 
     size = max(1, UNIT_FACTOR * config.parallel)
     out: list[Unit] = []
     current: list[Cell] = []
     for cell in todo:
-        key = (cell.model, example_for(cell.task), cell.condition)
-        if current and (len(current) >= size or (current[0].model, example_for(current[0].task),
+        key = (cell.model, example(cell), cell.condition)
+        if current and (len(current) >= size or (current[0].model, example(current[0]),
                                                  current[0].condition) != key):
             out.append(Unit(len(out), tuple(current)))
             current = []

@@ -13,12 +13,12 @@ from nlap_local.core.errors import NlapError
 from nlap_local.eval.progress import SweepBar, Tally
 from nlap_local.eval.store import RecordStore, StoreError, cell_key
 from nlap_local.eval.sweep import BASELINES, Cell, SweepConfig, cells
+from nlap_local.policy.execute import BACKEND_ERROR
 
 if TYPE_CHECKING:
     from nlap_local.backends.protocol import Backend
 
 RECORDS = "records.jsonl"
-BACKEND_ERROR = "backend_error"  # policy.execute's reason for an episode whose model server failed
 SWEEP_FILE = "sweep.json"
 
 

@@ -11,12 +11,13 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from nlap_local.eval.benches import KIT
 from nlap_local.eval.fingerprint import Fingerprints
 from nlap_local.eval.sweep import NO_CONDITION, ORACLE, PERFECT, RANDOM, Cell, SweepConfig
 
 if TYPE_CHECKING:
     from nlap_local.backends.protocol import Backend, GenerationRequest, Sampling
-    from nlap_local.policy.rollout import EpisodeRun
+    from nlap_local.eval.rollout import EpisodeRun
 
 BASELINE_CONDITION = "zero_shot"  # the prompt the planner-path baselines render (its text is never read)
 RANDOM_REASONING = ("Random baseline: every action is drawn uniformly from the schema-valid ones.",)
@@ -47,18 +48,19 @@ def base_record(cell: Cell, settings: dict[str, Any]) -> dict[str, Any]:
     from nlap_local.eval.fingerprint import fingerprint
     from nlap_local.eval.store import RECORD_SCHEMA
 
-    return {"schema": RECORD_SCHEMA, "task": cell.task, "task_version": settings["task_version"],
-            "task_code": settings["task_code"], "level": cell.level, "seed": cell.seed, "model": cell.model,
-            "condition": cell.condition, "describer": cell.describer, "fingerprint": fingerprint(settings),
-            "settings": settings, "packages": package_versions(), **provenance()}
+    return {"schema": RECORD_SCHEMA, "task": cell.task, "task_version": settings.get("task_version"),
+            "task_code": settings.get("task_code"), "level": cell.level, "seed": cell.seed, "model": cell.model,
+            "condition": cell.condition, "describer": cell.describer, "bench": cell.bench,
+            "fingerprint": fingerprint(settings), "settings": settings, "packages": package_versions(),
+            **provenance()}
 
 
 def run_oracle(cell: Cell, settings: dict[str, Any]) -> dict[str, Any]:
-    """The task's privileged oracle on the simulator (no text involved): the upper bound of the simulator."""
-    from nlap_local.tasks.oracle_run import run_episode
+    """The bench's own privileged oracle (no text involved): the upper bound of the simulator."""
+    from nlap_local.eval.benches import get_bench
 
     clock = time.perf_counter()
-    episode = run_episode(cell.task, cell.level, cell.seed)
+    episode = get_bench(cell.bench).run_oracle(cell.task, cell.level, cell.seed)
     total = time.perf_counter() - clock
     return {**base_record(cell, settings), "backend": "oracle", "model_sha256": "", "example_task": None,
             "prompt_hash": "", "raw_output": "", "plan": None, "plan_error": None, "valid_plan": True,
@@ -76,7 +78,7 @@ def random_reply(seed: int) -> Any:
     import numpy as np
 
     from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
-    from nlap_local.policy.planner import format_output
+    from nlap_local.policy.nlap import format_output
 
     rng = np.random.default_rng([seed, 0x5EED])
 
@@ -112,8 +114,8 @@ class PlannerCells:
     def run(self, cell: Cell) -> dict[str, Any]:
         """Run one cell (a model or a planner-path baseline) and return its record."""
         from nlap_local.eval.decoding import merge
-        from nlap_local.policy.planner import PlannerConfig
-        from nlap_local.policy.rollout import run_episode
+        from nlap_local.eval.rollout import run_episode
+        from nlap_local.policy.nlap import PlannerConfig
 
         if self._fingerprints is None:
             self._fingerprints = Fingerprints(self.config)
@@ -126,7 +128,7 @@ class PlannerCells:
         backend = self._backend_for(cell)
         clock = time.perf_counter()
         run = run_episode(cell.task, cell.level, cell.seed, backend, planner, describer=cell.describer,
-                          frames=self.config.gifs and self.config.transcripts)
+                          bench=cell.bench, frames=self.config.gifs and self.config.transcripts)
         total = time.perf_counter() - clock
         record = record_from_run(cell, run, total, self._sha.get(cell.model, ""), settings, sampling)
         if self.config.transcripts:
@@ -137,8 +139,8 @@ class PlannerCells:
         """Records of model cells of one model, `config.parallel` episodes in flight (their LLM calls decoded
         together, or concurrent on a server), in the order they finish."""
         from nlap_local.eval.decoding import merge
-        from nlap_local.policy.planner import PlannerConfig
-        from nlap_local.policy.rollout import EpisodeCell, run_episodes
+        from nlap_local.eval.rollout import EpisodeCell, run_episodes
+        from nlap_local.policy.nlap import PlannerConfig
 
         if len({c.model for c in cells}) > 1 or any(c.is_baseline for c in cells):
             raise ValueError("stream() runs model cells of one model")
@@ -147,7 +149,8 @@ class PlannerCells:
         sampling = merge(cells[0].model, self.config.decoding)
         backend = self._backend_for(cells[0])
         assert backend is not None
-        jobs = ((EpisodeCell(c.task, c.level, c.seed, c.describer), PlannerConfig(c.condition, sampling=sampling))
+        jobs = ((EpisodeCell(c.task, c.level, c.seed, c.describer, c.bench),
+                 PlannerConfig(c.condition, sampling=sampling))
                 for c in cells)
         for index, run in run_episodes(jobs, backend, frames=self.config.gifs and self.config.transcripts):
             cell = cells[index]
@@ -168,7 +171,7 @@ class PlannerCells:
             self.close()
             from nlap_local.backends.factory import load_backend
             from nlap_local.backends.options import LocalOptions
-            from nlap_local.policy.planners import context_window
+            from nlap_local.policy.policies import context_window
 
             window = self.config.n_ctx or context_window([c for c in self.config.conditions if c != NO_CONDITION])
             options = LocalOptions(sequences=self.config.parallel, n_ctx=window)
@@ -179,10 +182,12 @@ class PlannerCells:
         return self._backend
 
     def _save(self, cell: Cell, run: EpisodeRun, record: dict[str, Any]) -> str:
-        from nlap_local.policy.transcript import save_run
+        from nlap_local.eval.transcript import save_run
 
         condition = "baseline" if cell.condition == NO_CONDITION else cell.condition
         folder = self.run_dir / "transcripts" / cell.model / condition / cell.describer
+        if cell.bench != KIT:
+            folder = folder / cell.bench
         keep = ("model", "model_sha256", "backend", "condition", "prompt_hash", "package_version", "git_revision")
         paths = save_run(run, folder, {k: record[k] for k in keep})
         return str(paths[0].relative_to(self.run_dir))

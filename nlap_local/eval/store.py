@@ -14,7 +14,9 @@ from typing import Any
 
 from nlap_local.core.errors import NlapError
 
-CELL_FIELDS = ("task", "level", "seed", "model", "condition", "describer")
+CELL_FIELDS = ("task", "level", "seed", "model", "condition", "describer", "bench")
+# Cell fields records gained later, with the value every older record has: before benches, all were the kit's.
+LATER_FIELDS = {"bench": "kit"}
 # 2: records carry schema, fingerprint, settings, decoding, packages, an integer task_version and task_code.
 # Records without a schema field are schema 1 (task_version was a hash of the task's module).
 RECORD_SCHEMA = 2
@@ -31,10 +33,10 @@ class StoreError(NlapError):
 
 def cell_key(record: Mapping[str, Any]) -> tuple[str, ...]:
     """The identity of a sweep cell: one record per key."""
-    missing = [f for f in CELL_FIELDS if f not in record]
+    missing = [f for f in CELL_FIELDS if f not in record and f not in LATER_FIELDS]
     if missing:
         raise StoreError(f"A record lacks the cell fields {', '.join(missing)}.")
-    return tuple(str(record[f]) for f in CELL_FIELDS)
+    return tuple(str(record.get(f, LATER_FIELDS.get(f))) for f in CELL_FIELDS)
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Sweep configuration: tasks x levels x seeds x models x conditions x describers, from TOML or flags."""
+"""Sweep configuration: benches x tasks x levels x seeds x models x conditions x describers, from TOML or flags."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from typing import Any
 from nlap_local.core.errors import ConfigError, NlapError, UnknownNameError
 from nlap_local.core.registry import unknown_name
 from nlap_local.core.tomlfile import TableReader, line_of_value, load_toml
+from nlap_local.eval.benches import KIT
 from nlap_local.eval.paper import PAPER_TASKS
 
 # Baselines are chosen like models. oracle: the task's privileged oracle on the simulator (no text);
@@ -21,7 +22,7 @@ BASELINE_ALIASES = {"perfect_text": PERFECT, "perfect": PERFECT, "rand": RANDOM}
 NO_CONDITION = "-"  # baselines ignore the prompt condition; one cell per episode
 TASK_SETS = ("paper", "all")
 LEVEL_CHOICES = ("paper", "all", "L1", "L2", "L3", "L4")
-SWEEP_KEYS = ("name", "tasks", "levels", "episodes", "first_seed", "models", "conditions", "describers",
+SWEEP_KEYS = ("name", "bench", "tasks", "levels", "episodes", "first_seed", "models", "conditions", "describers",
               "backend", "decoding", "max_tokens", "parallel", "n_ctx", "workers", "transcripts", "gifs", "executor",
               "address")
 N_CTX_RANGE = (256, 131072)  # a context window in tokens; a model's own window caps it when it loads
@@ -32,7 +33,9 @@ EXECUTORS = ("local", "ray")  # where model episodes run: this process, or a Ray
 class SweepConfig:
     """One sweep. `levels` "paper" runs each task at its first level (L1 for the paper's placement
     tasks, L4 for its novel tasks); "all" at every level it exists at; else the listed levels
-    (a task missing from a level is skipped there). Seeds are first_seed .. first_seed + episodes - 1."""
+    (a task missing from a level is skipped there). Seeds are first_seed .. first_seed + episodes - 1.
+    `describers` are labels (a name, or a name with the options that differ from its defaults:
+    "noisy:p_shape=0.2"); `benches` name the episode sources (eval.benches), the kit's own by default."""
 
     tasks: tuple[str, ...] = PAPER_TASKS
     levels: tuple[str, ...] = ("paper",)
@@ -41,6 +44,7 @@ class SweepConfig:
     models: tuple[str, ...] = ("smollm2-135m-instruct-q4_1",)
     conditions: tuple[str, ...] = ("cot", "no_cot")
     describers: tuple[str, ...] = ("ground_truth",)
+    benches: tuple[str, ...] = (KIT,)
     backend: str | None = None
     # decoding overrides; None keeps each model's catalog [decoding] (eval.decoding.merge)
     max_tokens: int | None = None
@@ -77,7 +81,8 @@ class SweepConfig:
                 "transcripts": self.transcripts,
                 "gifs": self.gifs, "executor": self.executor, "address": self.address,
                 # only when set: a flags-only sweep's folder is named by this dict's hash, and older ones resume
-                **({"n_ctx": self.n_ctx} if self.n_ctx is not None else {})}
+                **({"n_ctx": self.n_ctx} if self.n_ctx is not None else {}),
+                **({"benches": list(self.benches)} if self.benches != (KIT,) else {})}
 
 
 @dataclass(frozen=True)
@@ -89,11 +94,12 @@ class Cell:
     seed: int
     model: str
     condition: str
-    describer: str
+    describer: str  # a label: "ground_truth", "noisy:p_shape=0.2"
+    bench: str = KIT
 
     @property
     def key(self) -> tuple[str, ...]:
-        return (self.task, self.level, str(self.seed), self.model, self.condition, self.describer)
+        return (self.task, self.level, str(self.seed), self.model, self.condition, self.describer, self.bench)
 
     @property
     def is_baseline(self) -> bool:
@@ -126,11 +132,11 @@ def resolve_tasks(names: Iterable[str]) -> tuple[str, ...]:
     return tuple(out)
 
 
-def task_levels(task: str, levels: Sequence[str]) -> list[str]:
-    """The levels `task` runs at in a sweep asking for `levels`."""
-    from nlap_local.tasks import get_task
+def task_levels(task: str, levels: Sequence[str], bench: str = KIT) -> list[str]:
+    """The levels `task` runs at in a sweep asking for `levels`, on `bench`."""
+    from nlap_local.eval.benches import get_bench
 
-    have = list(get_task(task).levels)
+    have = list(get_bench(bench).levels(task))
     out: list[str] = []
     for level in levels:
         chosen = have[:1] if level == "paper" else have if level == "all" else [level] if level in have else []
@@ -140,7 +146,8 @@ def task_levels(task: str, levels: Sequence[str]) -> list[str]:
 
 def validate(config: SweepConfig) -> SweepConfig:
     """Check names and numbers; returns the config with canonical task and model ids."""
-    from nlap_local.perception import DESCRIBERS
+    from nlap_local.eval.benches import BENCHES
+    from nlap_local.perception import describer_spec
     from nlap_local.policy.prompts import condition_names, load_condition
 
     if config.episodes < 1:
@@ -167,11 +174,13 @@ def validate(config: SweepConfig) -> SweepConfig:
     for condition in config.conditions:
         if condition not in condition_names():
             load_condition(condition)  # raises with suggestions
-    describers = tuple(dict.fromkeys(DESCRIBERS.canonical(d) for d in config.describers))
-    if not config.models or not config.conditions or not config.describers:
-        raise ConfigError("A sweep needs at least one model, one condition and one describer.")
+    describers = tuple(dict.fromkeys(describer_spec(d).label for d in config.describers))
+    benches = tuple(dict.fromkeys(BENCHES.canonical(b) for b in config.benches))
+    if not config.models or not config.conditions or not config.describers or not config.benches:
+        raise ConfigError("A sweep needs at least one model, one condition, one describer and one bench.")
     models = tuple(dict.fromkeys(canonical_model(m) for m in config.models))
-    return replace(config, tasks=resolve_tasks(config.tasks), models=models, describers=describers)
+    return replace(config, tasks=resolve_tasks(config.tasks), models=models, describers=describers,
+                   benches=benches)
 
 
 def cells(config: SweepConfig) -> list[Cell]:
@@ -180,28 +189,31 @@ def cells(config: SweepConfig) -> list[Cell]:
     Per model, prompts that share the longest prefix run back to back, so llama.cpp keeps that prefix's
     KV state: tasks that show the same in-context example form a group; in a group, conditions (the
     system prompt and the example's description are shared, its answer differs), then tasks, levels,
-    describers and seeds. Over a sweep this evaluates as few prompt tokens as any prefix cache could
-    (`nlap bench reuse` measures it). Baselines run once per episode, not per condition.
+    describers, benches and seeds. Over a sweep this evaluates as few prompt tokens as any prefix cache could
+    (`nlap bench reuse` measures it). Baselines run once per episode, not per condition; the oracle, which
+    reads no description, once per bench.
     """
-    from nlap_local.policy.prompts import example_for
+    from nlap_local.eval.benches import get_bench
 
     out: list[Cell] = []
     for model in config.models:
         if model in BASELINES:
             describers = [config.describers[0]] if model == ORACLE else list(config.describers)
-            out.extend(Cell(task, level, seed, model, NO_CONDITION, describer)
-                       for describer in describers for task in config.tasks
-                       for level in task_levels(task, config.levels) for seed in config.seeds)
+            out.extend(Cell(task, level, seed, model, NO_CONDITION, describer, bench)
+                       for describer in describers for bench in config.benches for task in config.tasks
+                       for level in task_levels(task, config.levels, bench) for seed in config.seeds)
             continue
         groups: dict[str, list[str]] = {}
         for task in config.tasks:
-            groups.setdefault(example_for(task), []).append(task)
+            groups.setdefault(get_bench(config.benches[0]).facts(task).example_task, []).append(task)
         for tasks in groups.values():
             for condition in config.conditions:
                 for task in tasks:
-                    for level in task_levels(task, config.levels):
-                        out.extend(Cell(task, level, seed, model, condition, describer)
-                                   for describer in config.describers for seed in config.seeds)
+                    have = {bench: task_levels(task, config.levels, bench) for bench in config.benches}
+                    for level in dict.fromkeys(lv for levels in have.values() for lv in levels):
+                        out.extend(Cell(task, level, seed, model, condition, describer, bench)
+                                   for describer in config.describers for bench in config.benches
+                                   if level in have[bench] for seed in config.seeds)
     return out
 
 
@@ -219,6 +231,25 @@ def load_sweep(path: Path) -> SweepConfig:
             raise reader.fail(key, "must be a string or a list of strings")
         return tuple(values)
 
+    def describers() -> tuple[str, ...]:
+        """Names or labels, or tables with a `name` and the describer's options: {name = "noisy", p_shape = 0.2}."""
+        from nlap_local.perception import describer_spec
+
+        value = reader.get("describers", (str, list), list(base.describers))
+        out = []
+        for item in [value] if isinstance(value, str) else value:
+            if isinstance(item, dict):
+                options = dict(item)
+                name = options.pop("name", None)
+                if not isinstance(name, str):
+                    raise reader.fail("describers", "a describer table needs its name: {name = \"noisy\", ...}")
+                out.append(describer_spec(name, options).label)
+            elif isinstance(item, str):
+                out.append(item)
+            else:
+                raise reader.fail("describers", "must be names, labels or tables {name = ..., option = value}")
+        return tuple(out)
+
     def count(key: str, default: int, least: int) -> int:
         value: int = reader.get(key, int, default)
         if value < least:
@@ -230,7 +261,7 @@ def load_sweep(path: Path) -> SweepConfig:
             tasks=names("tasks", ("paper",)), levels=names("levels", base.levels),
             episodes=count("episodes", base.episodes, 1), first_seed=count("first_seed", 0, 0),
             models=names("models", base.models), conditions=names("conditions", base.conditions),
-            describers=names("describers", base.describers), backend=reader.get("backend", str, None),
+            describers=describers(), benches=names("bench", base.benches), backend=reader.get("backend", str, None),
             workers=count("workers", base.workers, 1), parallel=count("parallel", base.parallel, 1),
             n_ctx=reader.get("n_ctx", int, None),
             transcripts=reader.get("transcripts", bool, True),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from nlap_local.core.registry import LazyRegistry
@@ -16,17 +18,61 @@ from nlap_local.perception.description import (
 )
 
 if TYPE_CHECKING:
+    from nlap_local.env.privileged import Privileged
+    from nlap_local.env.view import EpisodeView
     from nlap_local.perception.base import Describer
-    from nlap_local.tasks.episode import Episode
 
 _P = "nlap_local.perception."
 DESCRIBERS = LazyRegistry("describer", {
     "ground_truth": _P + "ground_truth:GroundTruth",
     "noisy": _P + "noisy:Noisy",
 }, aliases={"gt": "ground_truth", "mock": "ground_truth"})
+OPTIONS_MARK = ":"  # "noisy:p_shape=0.2,sigma=8": a describer's name, then its options
 
-__all__ = ["DESCRIBERS", "SPACE_HEIGHT", "SPACE_WIDTH", "EpisodeDescription", "Extent", "ImageDescription",
-           "ObjectDescription", "Point", "describe", "describer"]
+__all__ = ["DESCRIBERS", "SPACE_HEIGHT", "SPACE_WIDTH", "DescriberSpec", "EpisodeDescription", "Extent",
+           "ImageDescription", "ObjectDescription", "Point", "describe", "describer", "describer_spec"]
+
+
+@dataclass(frozen=True)
+class DescriberSpec:
+    """A describer as a sweep chooses it: its registry name and the options that differ from its defaults (in
+    the order its dataclass declares them), so that equal describers have equal specs."""
+
+    name: str
+    options: tuple[tuple[str, object], ...] = ()
+
+    @property
+    def label(self) -> str:
+        """What cells, records, report columns and transcript folders call it: "noisy", "noisy:p_shape=0.2"."""
+        if not self.options:
+            return self.name
+        return self.name + OPTIONS_MARK + ",".join(f"{key}={_shown(value)}" for key, value in self.options)
+
+    def make(self) -> Describer:
+        """The configured describer."""
+        return describer(self.name, **dict(self.options))
+
+
+def describer_spec(name: str, options: dict[str, object] | None = None) -> DescriberSpec:
+    """The spec for a name, a label ("noisy:p_shape=0.2,sigma=8") or a name with `options` (strings are
+    converted as on the command line); unknown names and options are errors that suggest the closest."""
+    base, mark, written = name.partition(OPTIONS_MARK)
+    given: dict[str, object] = {}
+    if mark:
+        for pair in filter(None, (p.strip() for p in written.split(","))):
+            key, eq, value = pair.partition("=")
+            if not eq or not key.strip():
+                from nlap_local.perception.base import DescriberError
+
+                raise DescriberError(f"Describer '{name}': expected KEY=VALUE options after '{OPTIONS_MARK}', "
+                                     f"got {pair!r}.")
+            given[key.strip()] = value.strip()
+    given.update(options or {})
+    made = describer(base.strip(), **given)
+    defaults = type(made)()
+    changed = tuple((f.name, getattr(made, f.name)) for f in dataclasses.fields(made)  # type: ignore[arg-type]
+                    if getattr(made, f.name) != getattr(defaults, f.name))
+    return DescriberSpec(DESCRIBERS.canonical(base.strip()), changed)
 
 
 def describer(name: str = "ground_truth", **options: object) -> Describer:
@@ -38,16 +84,23 @@ def describer(name: str = "ground_truth", **options: object) -> Describer:
     return from_options(cls, canonical, options)
 
 
-def describe(episode: Episode, describer: str = "ground_truth", *, seed: int | None = None,
-             **options: object) -> EpisodeDescription:
-    """Describe a built episode as the planner will read it.
+def describe(view: EpisodeView, describer: str = "ground_truth", *, privileged: Privileged | None = None,
+             seed: int | None = None, **options: object) -> EpisodeDescription:
+    """Describe an episode as the planner will read it.
 
-    `seed` feeds the describer's own randomness (the noisy describer's errors); None uses the episode's
-    seed. The order scene objects are listed in always comes from the episode's seed alone.
+    `privileged` reaches the describer only if it needs it (ground truth does). `seed` feeds the describer's
+    own randomness (the noisy describer's errors); None uses the episode's seed. The order scene objects are
+    listed in always comes from the episode's seed alone.
     """
-    chosen = _make(describer, options)
-    return chosen.describe(episode, episode.spec.seed if seed is None else seed)
+    chosen = describer_spec(describer, options).make()
+    return chosen.describe(view, view.seed if seed is None else seed,
+                           privileged if chosen.needs_privileged else None)
 
 
-def _make(name: str, options: dict[str, object]) -> Describer:
-    return describer(name, **options)
+def _shown(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):  # repr round-trips; "8" reads back as 8.0
+        text = repr(value)
+        return text[:-2] if text.endswith(".0") else text
+    return str(value)

@@ -1,4 +1,4 @@
-"""What every describer is: a frozen options dataclass with `describe(episode, seed)`, built from loose options."""
+"""What every describer is: a frozen options dataclass with `describe(view, seed)`, chosen by name and options."""
 
 from __future__ import annotations
 
@@ -10,8 +10,9 @@ from nlap_local.core.errors import NlapError, UnknownNameError
 from nlap_local.core.registry import closest
 
 if TYPE_CHECKING:
+    from nlap_local.env.privileged import Privileged
+    from nlap_local.env.view import EpisodeView
     from nlap_local.perception.description import EpisodeDescription
-    from nlap_local.tasks.episode import Episode
 
 
 class DescriberError(NlapError):
@@ -21,9 +22,14 @@ class DescriberError(NlapError):
 
 
 class Describer(Protocol):
-    """Turns a built episode into the text the planner reads; `seed` feeds the describer's own randomness."""
+    """Turns what an agent sees of an episode into the text the planner reads; `seed` feeds the describer's own
+    randomness. Only a describer that says `needs_privileged` (ground truth, and what wraps it) is handed the
+    benchmark's privileged side; every other one reads the view's pictures alone."""
 
-    def describe(self, episode: Episode, seed: int) -> EpisodeDescription: ...
+    @property
+    def needs_privileged(self) -> bool: ...
+
+    def describe(self, view: EpisodeView, seed: int, privileged: Privileged | None = None) -> EpisodeDescription: ...
 
 
 D = TypeVar("D")

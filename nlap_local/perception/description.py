@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 
+from nlap_local.env.view import ARRANGEMENT
+
 # The LLM's coordinate space: the 256 x 128 front image scaled by 8, y pointing up.
 SPACE_WIDTH = 2048
 SPACE_HEIGHT = 1024
@@ -59,6 +61,7 @@ class ImageDescription:
     name: str  # the placeholder name ("dragged_obj_1", "scene", "frame_0") or "environment"
     kind: str  # "object" | "scene"
     objects: tuple[ObjectDescription, ...]
+    role: str = ARRANGEMENT  # what a prompt picture is for (env.view.ROLES); never shown to the LLM
 
     def to_dict(self) -> dict[str, object]:
         return {"name": self.name, "kind": self.kind, "objects": [obj.to_dict() for obj in self.objects]}
@@ -76,11 +79,12 @@ class EpisodeDescription:
     prompt: str  # the task prompt; image placeholders stay as {name} tokens
     prompt_images: tuple[ImageDescription, ...]
     environment: ImageDescription
-    id_to_body: dict[int, int] = field(default_factory=dict, compare=False, repr=False)
+    id_to_segm: dict[int, int] = field(default_factory=dict, compare=False, repr=False)
     id_to_key: dict[int, str] = field(default_factory=dict, compare=False, repr=False)
-    # Kept on the side, never shown to the LLM: id_to_body maps the current scene's ids to simulator
-    # bodies (to check and score actions); id_to_key maps every id, prompt images included, to the
-    # episode spec's object key (to score how the LLM matched prompt objects to scene objects).
+    # Kept on the side, never shown to the LLM: id_to_segm maps the current scene's ids to the segmentation
+    # ids of the observation they were read from (where the executor checks what an action touched);
+    # id_to_key, which only a describer with privileged access fills, maps every id, prompt images
+    # included, to the episode's object key (the truth the perfect-text matching table is written from).
 
     def to_text(self) -> str:
         parts = [f"PROMPT: {self.prompt}"]

@@ -1,4 +1,4 @@
-"""The ground-truth describer (the mock VLM): names from the task vocabulary, geometry from segmentation masks."""
+"""The ground-truth describer (the mock VLM): names from the benchmark's labels, geometry from segmentation masks."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from nlap_local.env.view import ARRANGEMENT, FRONT_VIEW
+from nlap_local.perception.base import DescriberError
 from nlap_local.perception.description import (
     EpisodeDescription,
     Extent,
@@ -20,11 +22,10 @@ from nlap_local.perception.space import SCALE, in_space, pixel_to_space, rotatio
 from nlap_local.sim.vocab import SHAPES
 
 if TYPE_CHECKING:
-    from nlap_local.tasks.episode import Episode
-    from nlap_local.tasks.spec import ObjectSpec, PromptAsset
+    from nlap_local.env.privileged import ObjectLabel, Privileged
+    from nlap_local.env.view import EpisodeView, PromptPicture
 
 LISTING_TAG = 0x11571  # mixed with the episode seed: the listing shuffle never shares a stream with anything else
-ROTATION_TASKS = ("rotate", "twist")  # the tasks whose success depends on yaw
 ENVIRONMENT = "environment"
 # The vocabulary's symmetry is the sampling value (pi/4 for blocks, spec 3.1 "sic"); a cube looks the same
 # every quarter turn, and a perfect describer can only report what it sees.
@@ -63,10 +64,10 @@ def mask_of(segm: np.ndarray, body: int) -> Mask | None:
 
 @dataclass(frozen=True)
 class Subject:
-    """One object an image shows: its body id in that image's segmentation, its spec, its yaw if reported."""
+    """One object an image shows: its id in that image's segmentation, its label, its yaw if reported."""
 
-    body: int
-    spec: ObjectSpec
+    segm: int
+    label: ObjectLabel
     yaw: float | None = None
 
 
@@ -76,14 +77,15 @@ class Numbering:
 
     next_id: int = 1
     id_to_key: dict[int, str] = field(default_factory=dict)
-    id_to_body: dict[int, int] = field(default_factory=dict)
+    id_to_segm: dict[int, int] = field(default_factory=dict)
 
-    def take(self, key: str, body: int | None = None) -> int:
+    def take(self, key: str | None, segm: int | None = None) -> int:
         out = self.next_id
         self.next_id += 1
-        self.id_to_key[out] = key
-        if body is not None:
-            self.id_to_body[out] = body
+        if key is not None:
+            self.id_to_key[out] = key
+        if segm is not None:
+            self.id_to_segm[out] = segm
         return out
 
 
@@ -93,24 +95,25 @@ def listing_rng(seed: int) -> np.random.Generator:
 
 
 def describe_image(name: str, kind: str, segm: np.ndarray, subjects: Sequence[Subject], ids: Numbering, *,
-                   rng: np.random.Generator, scene_bodies: bool = False) -> ImageDescription:
+                   rng: np.random.Generator, scene_bodies: bool = False, role: str = ARRANGEMENT) -> ImageDescription:
     """One image: scene objects shuffled, invisible ones left out, ids numbered in listing order.
 
-    Object images (one object alone) give a size but no position. `scene_bodies` records the bodies
-    of the current scene in `ids.id_to_body`.
+    Object images (one object alone) give a size but no position. `scene_bodies` records the segmentation
+    ids of the current scene in `ids.id_to_segm`.
     """
     order = list(rng.permutation(len(subjects))) if kind == "scene" else list(range(len(subjects)))
     objects = []
     for index in order:
         subject = subjects[index]
-        mask = mask_of(segm, subject.body)
+        mask = mask_of(segm, subject.segm)
         if mask is None:  # wholly occluded: a real VLM would not see it either
             continue
-        obj_id = ids.take(subject.spec.key, subject.body if scene_bodies else None)
-        rotation = None if subject.yaw is None else rotation_degrees(subject.yaw, symmetry_of(subject.spec.shape))
-        objects.append(ObjectDescription(obj_id, subject.spec.shape, subject.spec.texture,
+        obj_id = ids.take(subject.label.key, subject.segm if scene_bodies else None)
+        label = subject.label
+        rotation = None if subject.yaw is None else rotation_degrees(subject.yaw, symmetry_of(label.shape))
+        objects.append(ObjectDescription(obj_id, label.shape, label.texture,
                                          mask.position if kind == "scene" else None, mask.size, rotation))
-    return ImageDescription(name, kind, tuple(objects))
+    return ImageDescription(name, kind, tuple(objects), role)
 
 
 def symmetry_of(shape: str) -> float | None:
@@ -118,36 +121,42 @@ def symmetry_of(shape: str) -> float | None:
     return VISUAL_SYMMETRY.get(shape, SHAPES[shape].symmetry)
 
 
-def prompt_order(assets: Sequence[PromptAsset]) -> list[PromptAsset]:
+def prompt_order(pictures: Sequence[PromptPicture]) -> list[PromptPicture]:
     """Object images first, then scene images (frames), each in prompt order: the order ids are numbered in."""
-    return [a for a in assets if a.kind == "object"] + [a for a in assets if a.kind != "object"]
+    return [p for p in pictures if p.kind == "object"] + [p for p in pictures if p.kind != "object"]
 
 
 @dataclass(frozen=True)
 class GroundTruth:
-    """Deterministic describer from simulator truth: what a perfect VLM would read off the front images.
+    """Deterministic describer from the benchmark's labels: what a perfect VLM would read off the front images.
 
-    `rotation` reports each scene object's rotation (None: only for ROTATION_TASKS).
+    `rotation` reports each scene object's rotation (None: only for tasks whose success depends on yaw).
     """
 
     rotation: bool | None = None
 
-    def describe(self, episode: Episode, seed: int) -> EpisodeDescription:
+    @property
+    def needs_privileged(self) -> bool:
+        return True
+
+    def describe(self, view: EpisodeView, seed: int, privileged: Privileged | None = None) -> EpisodeDescription:
         """`seed` is unused: the only randomness, the listing order, comes from the episode's seed."""
-        spec = episode.spec
-        with_yaw = spec.task in ROTATION_TASKS if self.rotation is None else self.rotation
-        rng = listing_rng(spec.seed)
+        if privileged is None:
+            raise DescriberError(f"The ground-truth describer reads the benchmark's labels, and the "
+                                 f"'{view.bench}' bench offers none for this episode.",
+                                 hint="Use a describer that reads pictures, or a bench with privileged access.")
+        with_yaw = view.facts.rotates if self.rotation is None else self.rotation
+        rng = listing_rng(view.seed)
         ids = Numbering()
-        rendered = episode.render_prompt()
         images = []
-        for asset in prompt_order(spec.prompt.assets):
-            shown = rendered[asset.name]
-            subjects = [Subject(body, obj, obj.pose.yaw if with_yaw and asset.kind == "scene" else None)
-                        for body, obj in shown.bodies.items()]
-            images.append(describe_image(asset.name, asset.kind, shown.images["front"].segm, subjects, ids, rng=rng))
-        poses = episode.poses()
-        subjects = [Subject(body, obj, poses[obj.key].yaw if with_yaw else None)
-                    for body, obj in episode.scene_objects().items()]
-        front = episode.render_views()["front"].segm
+        for picture in prompt_order(view.prompt.pictures):
+            scene = picture.kind == "scene"
+            subjects = [Subject(segm, label, label.yaw if with_yaw and scene else None)
+                        for segm, label in privileged.picture_labels(picture.name).items()]
+            images.append(describe_image(picture.name, picture.kind, picture.views[FRONT_VIEW].segm, subjects, ids,
+                                         rng=rng, role=picture.role))
+        subjects = [Subject(segm, label, label.yaw if with_yaw else None)
+                    for segm, label in privileged.scene_labels().items()]
+        front = view.observe((FRONT_VIEW,))[FRONT_VIEW].segm
         environment = describe_image(ENVIRONMENT, "scene", front, subjects, ids, rng=rng, scene_bodies=True)
-        return EpisodeDescription(spec.prompt.text, tuple(images), environment, ids.id_to_body, ids.id_to_key)
+        return EpisodeDescription(view.prompt.text, tuple(images), environment, ids.id_to_segm, ids.id_to_key)

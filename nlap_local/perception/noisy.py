@@ -14,7 +14,9 @@ from nlap_local.perception.description import EpisodeDescription, ImageDescripti
 from nlap_local.perception.space import in_space
 
 if TYPE_CHECKING:
-    from nlap_local.tasks.episode import Episode
+    from nlap_local.env.privileged import Privileged
+    from nlap_local.env.view import EpisodeView
+    from nlap_local.perception.base import Describer
 
 NOISE_TAG = 0x2015E  # mixed with the seed, so the errors never share a stream with the listing order
 DRAWS_PER_OBJECT = 9  # texture?, which texture, shape?, which shape, dropped?, jitter x, jitter y, rotation (2)
@@ -47,11 +49,19 @@ class Noisy:
         if self.base == "noisy":
             raise DescriberError("The 'noisy' describer cannot wrap itself; raise its probabilities instead.")
 
-    def describe(self, episode: Episode, seed: int) -> EpisodeDescription:
-        """The base describer's description of the episode with errors drawn from `seed`."""
+    @property
+    def needs_privileged(self) -> bool:
+        """Whatever the base describer needs (passed through untouched)."""
+        return self.base_describer().needs_privileged
+
+    def base_describer(self) -> Describer:
         from nlap_local.perception import describer
 
-        clean = describer(self.base).describe(episode, seed)
+        return describer(self.base)
+
+    def describe(self, view: EpisodeView, seed: int, privileged: Privileged | None = None) -> EpisodeDescription:
+        """The base describer's description of the episode with errors drawn from `seed`."""
+        clean = self.base_describer().describe(view, seed, privileged)
         return self.corrupt(clean, noise_rng(seed))
 
     def corrupt(self, clean: EpisodeDescription, rng: np.random.Generator) -> EpisodeDescription:
@@ -111,8 +121,8 @@ def renumber(clean: EpisodeDescription,
         for obj in objects:
             new_id += 1
             renamed.append(dataclasses.replace(obj, id=new_id))
-            if obj.id in clean.id_to_body:
-                to_body[new_id] = clean.id_to_body[obj.id]
+            if obj.id in clean.id_to_segm:
+                to_body[new_id] = clean.id_to_segm[obj.id]
             if obj.id in clean.id_to_key:
                 to_key[new_id] = clean.id_to_key[obj.id]
         images.append(dataclasses.replace(image, objects=tuple(renamed)))

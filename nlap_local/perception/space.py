@@ -1,14 +1,15 @@
-"""The one mapping between front-image pixels, the LLM's 2048 x 1024 space and the table (pure numpy)."""
+"""The LLM's space: the one mapping between front-image pixels, its 2048 x 1024 points and the table (pure numpy)."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
 from nlap_local.sim.camera import FRONT, IMAGE_HEIGHT, IMAGE_WIDTH
-from nlap_local.sim.vocab import SHAPES
+from nlap_local.sim.vocab import ACTION_HIGH, ACTION_LOW, SHAPES
 
 # One front-image pixel is SCALE x SCALE units of the LLM's space (NLAP spec 3: 256 x 128 scaled by 8).
 SCALE = SPACE_WIDTH // IMAGE_WIDTH
@@ -17,6 +18,24 @@ FULL_TURN = 360
 # Measured over 16 random poses each (mean offset of the footprint centroid from the z = 0 mapping of the
 # mask centroid): the bowl flares out, the pan's handle and rim sit high. h / 2 would be 0.0345 and 0.021.
 MEASURED_CENTROID_HEIGHT = {"bowl": 0.060, "pan": 0.029}
+# Both ends of every action are mapped through the table plane z = 0 (the front camera's ground
+# homography, exact, nothing fitted), as NLAP.md section 3 says. A described centre is a pixel of the
+# object's front-view mask; the line of sight through it meets the table under the visible surface, 0-3.5
+# cm behind the object's centre (its visible height). Free objects collide as convex hulls, so a probe
+# there picks the object: `python -m nlap_local.benchmarks.pick_probe` (277 free objects, 6 seeds of every
+# task) hits 275 at z = 0 (the misses: two 3 cm sweep blocks), 277 at 1 cm and at each centroid height.
+# Placing uses the same plane, so a pick-here / place-there pair between two described positions moves an
+# object by exactly their difference, and a place on a described base lands within 4.5 cm of its centre.
+MAP_HEIGHT = 0.0
+
+
+@dataclass(frozen=True)
+class TablePoint:
+    """A world point on the table (m) and whether it had to be clipped into the action box."""
+
+    x: float
+    y: float
+    clipped: bool = False
 
 
 def pixel_to_space(row: float, col: float) -> tuple[float, float]:
@@ -69,7 +88,20 @@ def object_to_table(x: float, y: float, shape: str | None) -> tuple[float, float
     return space_to_table(x, y, 0.0 if shape is None or shape not in SHAPES else centroid_height(shape))
 
 
-centre_height = centroid_height  # the first name this had
+def action_point(x: float, y: float) -> TablePoint:
+    """An LLM point as an action's end: mapped onto the table plane and clipped into the action box (spec 1.4)."""
+    wx, wy = space_to_table(x, y, MAP_HEIGHT)
+    cx = min(max(wx, ACTION_LOW[0]), ACTION_HIGH[0])
+    cy = min(max(wy, ACTION_LOW[1]), ACTION_HIGH[1])
+    return TablePoint(cx, cy, clipped=not (math.isclose(cx, wx) and math.isclose(cy, wy)))
+
+
+def reachable_box() -> tuple[int, int, int, int]:
+    """The action box's corners in LLM space: (x_min, y_min, x_max, y_max), rounded inwards."""
+    corners = [table_to_space(wx, wy, MAP_HEIGHT) for wx in (ACTION_LOW[0], ACTION_HIGH[0])
+               for wy in (ACTION_LOW[1], ACTION_HIGH[1])]
+    xs, ys = [c[0] for c in corners], [c[1] for c in corners]
+    return math.ceil(min(xs)), math.ceil(min(ys)), math.floor(max(xs)), math.floor(max(ys))
 
 
 def rotation_degrees(yaw: float, symmetry: float | None) -> int:
@@ -89,10 +121,38 @@ def rotation_degrees(yaw: float, symmetry: float | None) -> int:
 
 
 def rotation_to_yaw_delta(degrees: float) -> float:
-    """A rotation in the describers' convention (degrees clockwise from above) -> the yaw change (rad)."""
+    """A rotation in the describers' and VIMA's convention (degrees clockwise seen from above; the x-right,
+    y-up space is the table turned by -90 degrees, so clockwise there too) -> the yaw change (rad)."""
     return -math.radians(degrees)
 
 
+def plan_rotation(degrees: float) -> int:
+    """A turn in degrees (clockwise from above) as the integer rotation a plan writes, in (-180, 180]."""
+    value = round(degrees) % FULL_TURN
+    return value - FULL_TURN if value > FULL_TURN // 2 else value
+
+
+def yaw_delta_to_rotation(delta: float) -> int:
+    """A yaw change (rad) as the integer rotation a plan writes, in (-180, 180]."""
+    return plan_rotation(-math.degrees(delta))
+
+
+def round_coordinate(value: float) -> int:
+    """The one rounding rule of the space: to the nearest integer, halves up."""
+    return math.floor(value + 0.5)
+
+
+def round_point(x: float, y: float) -> tuple[int, int]:
+    """A point's integer LLM coordinates (not clipped: a point outside the space stays outside)."""
+    return round_coordinate(x), round_coordinate(y)
+
+
 def in_space(x: float, y: float) -> tuple[int, int]:
-    """Round and clip a point to integer LLM coordinates."""
-    return (min(max(math.floor(x + 0.5), 0), SPACE_WIDTH), min(max(math.floor(y + 0.5), 0), SPACE_HEIGHT))
+    """A point's integer LLM coordinates, clipped into the space."""
+    rx, ry = round_point(x, y)
+    return min(max(rx, 0), SPACE_WIDTH), min(max(ry, 0), SPACE_HEIGHT)
+
+
+def table_to_llm_point(x: float, y: float) -> tuple[int, int]:
+    """A table point as the integer, in-space LLM point a model would write (the inverse of `action_point`)."""
+    return in_space(*table_to_space(x, y, MAP_HEIGHT))

@@ -3,93 +3,113 @@ plans the rest; only the first action of each plan runs."""
 
 from __future__ import annotations
 
+import math
 import time
-from collections.abc import Callable, Generator, Sequence
-from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from nlap_local.backends.errors import ContextWindowFull
 from nlap_local.policy.execute import (
     BACKEND_ERROR,
     NO_VALID_PLAN,
-    NOTHING_PICKED,
-    WRONG_OBJECT,
     Outcome,
     StepRecord,
     judge,
-    run_step,
 )
+from nlap_local.policy.nlap import Planner, WrittenPlan
 from nlap_local.policy.parse import ParsedPlan
 from nlap_local.policy.prompts import load_template
+from nlap_local.policy.protocol import PolicyRun, PolicySteps, Round
 
 if TYPE_CHECKING:
-    from nlap_local.backends.protocol import Completion, GenerationRequest
-    from nlap_local.perception.description import EpisodeDescription
-    from nlap_local.policy.planner import Planner, PlanResult, RenderedPrompt
-    from nlap_local.tasks.episode import Episode
+    from nlap_local.backends.protocol import Backend, Completion, GenerationRequest
+    from nlap_local.env.view import EpisodeView
+    from nlap_local.perception.description import EpisodeDescription, ObjectDescription
+    from nlap_local.policy.execute import Actuator
+    from nlap_local.policy.nlap import PlanResult, RenderedPrompt
 
 
 # The context window a closed loop's local backend is loaded with (never past the model's own): each round adds
 # an answer and a table, some 500-1500 tokens, to a 1.5-2.5k-token first prompt.
 CONTEXT = 16384
-
-
-@dataclass(frozen=True)
-class Round:
-    """One round: the message that opened it (the first prompt, or the feedback), the answer, and the action it
-    ran (None: the answer was no plan, or said the task is done)."""
-
-    message: str
-    result: PlanResult
-    step: StepRecord | None
-    description: EpisodeDescription  # the table this round's answer was written from
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"message": self.message, "plan": self.result.to_dict(),
-                "step": None if self.step is None else self.step.to_dict(),
-                "done": self.result.plan.done}
+# A described object counts as moved by an action when its centre shifted this far (LLM units: two front-image
+# pixels) or its rotation changed; another than the action's target not if its visible box shrank by more than
+# OCCLUDED with its centre inside its old box: then what the action put down in front of it hides part of it.
+MOVED_UNITS = 16
+OCCLUDED = 0.1
 
 
 def stable_ids(first: EpisodeDescription, now: EpisodeDescription) -> EpisodeDescription:
     """`now` with every scene object under the id it had in `first` (the same body), so that ids never change
     between rounds (a describer numbers in listing order, and an object that becomes hidden or visible would
     shift the rest); an object `first` did not show gets a new id above all of `first`'s."""
-    by_body = {body: object_id for object_id, body in first.id_to_body.items()}
+    by_segm = {body: object_id for object_id, body in first.id_to_segm.items()}
     fresh = max((o.id for o in first.objects), default=0)
-    objects, id_to_body, id_to_key = [], {}, dict(first.id_to_key)
+    objects, id_to_segm, id_to_key = [], {}, dict(first.id_to_key)
     for obj in now.environment.objects:
-        body = now.id_to_body.get(obj.id)
-        new_id = by_body.get(body) if body is not None else None
+        body = now.id_to_segm.get(obj.id)
+        new_id = by_segm.get(body) if body is not None else None
         if new_id is None:
             fresh += 1
             new_id = fresh
         objects.append(replace(obj, id=new_id))
         if body is not None:
-            id_to_body[new_id] = body
+            id_to_segm[new_id] = body
         if obj.id in now.id_to_key:
             id_to_key[new_id] = now.id_to_key[obj.id]
     environment = replace(now.environment, objects=tuple(objects))
-    return replace(first, environment=environment, id_to_body=id_to_body, id_to_key=id_to_key)
+    return replace(first, environment=environment, id_to_segm=id_to_segm, id_to_key=id_to_key)
+
+
+def moved_ids(before: EpisodeDescription, after: EpisodeDescription, target: int) -> list[int]:
+    """The scene ids (stable across rounds) whose description says an action on `target` moved them: their
+    centre moved or they turned, or they appeared or vanished."""
+    old = {o.id: o for o in before.environment.objects}
+    new = {o.id: o for o in after.environment.objects}
+    return sorted(i for i in old.keys() | new.keys() if _moved(old.get(i), new.get(i), i == target))
+
+
+def _moved(a: ObjectDescription | None, b: ObjectDescription | None, target: bool) -> bool:
+    if a is None or b is None:
+        return True
+    if a.rotation != b.rotation:
+        return True
+    if a.position is None or b.position is None:
+        return False
+    shifted = math.dist((a.position.x, a.position.y), (b.position.x, b.position.y)) > MOVED_UNITS
+    return shifted and (target or not _occluded(a, b))
+
+
+def _occluded(a: ObjectDescription, b: ObjectDescription) -> bool:
+    """Whether b looks like a partly hidden a: its visible box smaller by more than OCCLUDED in width or height,
+    and its centre still inside a's box (a hidden part moves the centroid within the object, a move takes it
+    out; an object moved far away also looks smaller, through the front camera's perspective)."""
+    if a.size is None or b.size is None or a.position is None or b.position is None:
+        return False
+    shrank = b.size.width < (1 - OCCLUDED) * a.size.width or b.size.height < (1 - OCCLUDED) * a.size.height
+    inside = (abs(b.position.x - a.position.x) <= a.size.width / 2
+              and abs(b.position.y - a.position.y) <= a.size.height / 2)
+    return shrank and inside
 
 
 def feedback(step: StepRecord, before: EpisodeDescription, after: EpisodeDescription, steps_left: int) -> str:
-    """What the model is told after an action: what it did, what moved and where it is now, and the table."""
+    """What the model is told after an action, from what it can see: what it did, which objects the new
+    description shows moved and where they are now, and the table (a pick the benchmark says did nothing,
+    as its verdict's `executed`, is "nothing_picked")."""
     planned = step.planned
-    if not step.moved:
-        picking = planned.action_type == "pick_and_place" and NOTHING_PICKED in step.issues
+    moved_now = moved_ids(before, after, planned.target_object_id)
+    if not moved_now:
+        picking = planned.action_type == "pick_and_place" and not step.result.executed
         happened = "nothing_picked" if picking else "nothing_moved"
     else:
-        happened = "wrong_object" if WRONG_OBJECT in step.issues else "as_meant"
-    key_to_id = {key: object_id for object_id, key in after.id_to_key.items() if object_id in after.id_to_body}
+        happened = "as_meant" if planned.target_object_id in moved_now else "wrong_object"
     where = {o.id: o for o in after.environment.objects}
+    was = {o.id: o for o in before.environment.objects}
     moved = []
-    for key in step.moved:
-        object_id = key_to_id.get(key)
-        seen = where.get(object_id) if object_id is not None else None
-        old = next((o for o in before.environment.objects if before.id_to_key.get(o.id) == key), None)
-        shown = seen or old
-        if object_id is None or shown is None:
-            continue
+    for object_id in moved_now:
+        seen = where.get(object_id)
+        shown = seen or was[object_id]
         moved.append({"id": object_id, "shape": shown.shape, "texture": shown.texture,
                       "position": None if seen is None else seen.position})
     environment = "\n".join(o.to_text() for o in after.environment.objects) or "(no objects visible)"
@@ -98,7 +118,7 @@ def feedback(step: StepRecord, before: EpisodeDescription, after: EpisodeDescrip
          "environment": environment, "steps_left": steps_left})
 
 
-def closed_loop_outcome(episode: Episode, steps: list[StepRecord], rounds: list[Round]) -> Outcome:
+def closed_loop_outcome(view: EpisodeView, steps: list[StepRecord], rounds: list[Round]) -> Outcome:
     """Success, else the first issue a step met, else an answer that was no plan, else the budget or the task's
     check (judged on the actions that ran)."""
     last = rounds[-1].result.plan if rounds else None
@@ -106,67 +126,85 @@ def closed_loop_outcome(episode: Episode, steps: list[StepRecord], rounds: list[
         return Outcome(False, BACKEND_ERROR if last.backend_failed else last.failure or NO_VALID_PLAN,
                        last.error or "the plan has no actions")
     ran = ParsedPlan((), tuple(s.planned for s in steps))
-    outcome = judge(episode, ran, steps)
+    outcome = judge(view, ran, steps)
     if outcome.success or any(s.issues for s in steps) or last is None or last.valid or last.done:
         return outcome
     reason = last.failure or NO_VALID_PLAN
-    return Outcome(False, reason, f"round {len(rounds)}: {last.error}; the episode then: {episode.result.reason}",
+    return Outcome(False, reason, f"round {len(rounds)}: {last.error}; the episode then: {view.result.reason}",
                    tuple(steps))
 
 
-Answers = Sequence["Completion | BaseException"]  # a round's completions (or the backend's errors), in order
-Rounds = Generator[tuple["Planner", tuple["GenerationRequest", ...]], Answers,
-                   tuple["PlanResult", Outcome, tuple[Round, ...]]]
+class ClosedLoop:
+    """Our closed loop as a policy: a round per action until the task is done, the model says it is, the budget
+    runs out, or the conversation outgrows the context window."""
 
+    def __init__(self, planner: Planner) -> None:
+        self.planner = planner
 
-def closed_loop_steps(planner: Planner, episode: Episode, description: EpisodeDescription, task: str,
-                      describer: str, on_step: Callable[[StepRecord], None] | None = None) -> Rounds:
-    """The rounds of one episode as a generator: it yields (planner, requests) per round and takes their
-    answers; it returns (the summed PlanResult, the outcome, the rounds). Stops at success, the task's failure,
-    the step budget, an answer that is no plan, an empty plan (the model says it is done), or a conversation
-    that no longer fits the context window (the outcome's detail says so)."""
-    from nlap_local.perception import describe
-
-    budget = episode.spec.step_budget
-    prompt: RenderedPrompt = planner.render(description, task, budget)
-    first, current = description, description
-    message = prompt.user
-    rounds: list[Round] = []
-    steps: list[StepRecord] = []
-    stopped = None
-    while True:
+    def steps(self, view: EpisodeView, description: EpisodeDescription, actuator: Actuator,
+              redescribe: Callable[[], EpisodeDescription]) -> PolicySteps:
+        """The rounds of one episode: it yields (planner, requests) per round and takes their answers. Stops at
+        success, the task's failure, the step budget, an answer that is no plan, an empty plan (the model says
+        it is done), or a conversation that no longer fits the context window (the outcome's detail says so)."""
+        planner, facts = self.planner, view.facts
         clock = time.perf_counter()
-        answers = yield planner, planner.requests(prompt)
-        full = next((a for a in answers if isinstance(a, ContextWindowFull)), None)
-        if full is not None and rounds:  # the conversation outgrew the context: the loop ends here
-            stopped = f"round {len(rounds) + 1} was not asked: {full}"
-            break
-        result = planner.finish_all(prompt, answers, time.perf_counter() - clock)
-        plan = result.plan
-        step = None
-        if plan.valid:
-            step = run_step(episode, len(steps), plan.actions[0], current.id_to_body)
-            steps.append(step)
-            if on_step is not None:
-                on_step(step)
-        rounds.append(Round(message, result, step, current))
-        left = budget - episode.state.step
-        if step is None or episode.result.done or left <= 0:
-            break
-        after = stable_ids(first, describe(episode, describer))
-        message = feedback(step, current, after, left)
-        prompt = planner.followup(prompt, result.completion.text, message, after, task, left, rounds)
-        current = after
-    outcome = closed_loop_outcome(episode, steps, rounds)
-    if stopped:
-        outcome = replace(outcome, detail=f"{outcome.detail} ({stopped})")
-    return summed(rounds), outcome, tuple(rounds)
+        prompt: RenderedPrompt = planner.render(description, facts)
+        first, current = description, description
+        message = prompt.user
+        rounds: list[Round] = []
+        steps: list[StepRecord] = []
+        stopped = None
+        while True:
+            asked = time.perf_counter()
+            answers = yield planner, planner.requests(prompt)
+            full = next((a for a in answers if isinstance(a, ContextWindowFull)), None)
+            if full is not None and rounds:  # the conversation outgrew the context: the loop ends here
+                stopped = f"round {len(rounds) + 1} was not asked: {full}"
+                break
+            result = planner.finish_all(prompt, answers, time.perf_counter() - asked)
+            plan = result.plan
+            step = None
+            if plan.valid:
+                step = actuator.act(len(steps), plan.actions[0], current.id_to_segm)
+                steps.append(step)
+            rounds.append(Round(message, result, step, current))
+            left = view.steps_left
+            if step is None or view.result.done or left <= 0:
+                break
+            after = stable_ids(first, redescribe())
+            message = feedback(step, current, after, left)
+            prompt = planner.followup(prompt, result.completion.text, message, after, facts, left, rounds)
+            current = after
+        outcome = closed_loop_outcome(view, steps, rounds)
+        if stopped:
+            outcome = replace(outcome, detail=f"{outcome.detail} ({stopped})")
+        total = summed(rounds)
+        # "plan": the model's time over all rounds; "execute": the rest (actions, describing, rendering)
+        model = total.completion.prefill_seconds + total.completion.decode_seconds
+        seconds = {"plan": model, "execute": max(0.0, time.perf_counter() - clock - model)}
+        return PolicyRun(total, outcome, tuple(rounds), seconds)
+
+    def perfect_backend(self, plan: WrittenPlan, description: EpisodeDescription, view: EpisodeView,
+                        model_id: str) -> Backend:
+        """In round r (r answers already in the conversation) the plan's actions from the r-th on, an empty plan
+        once they are all done; with our modes in each round's rules (the request's staging: where objects are
+        now) and the plan's table."""
+        from nlap_local.backends.scripted import ScriptedBackend
+        from nlap_local.policy.plan_rules import PlanRules
+
+        def reply(request: GenerationRequest) -> str:
+            done = sum(m.role == "assistant" for m in request.messages)
+            rest = replace(plan, actions=plan.actions[done:])
+            rules = request.constraint.staging if request.constraint is not None else None
+            return self.planner.write(rest, rules if isinstance(rules, PlanRules) else None)
+
+        return ScriptedBackend(reply, model_id=model_id)
 
 
 def summed(rounds: list[Round]) -> PlanResult:
     """One PlanResult for the whole episode: the first round's prompt and reasoning, the actions that ran, the
     last answer's text, and every round's tokens and seconds added up."""
-    from nlap_local.policy.planner import PlanResult
+    from nlap_local.policy.nlap import PlanResult
 
     results = [r.result for r in rounds]
     cs: list[Completion] = [r.completion for r in results]

@@ -15,10 +15,11 @@ from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
 from nlap_local.backends.constraint import DEFAULT_DELIMITER, OutputConstraint, ReasoningPrefix
+from nlap_local.env.actions import PRIMITIVES
+from nlap_local.env.view import CONSTRAINT, DEMONSTRATION, DESTINATION, MOVED
 from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
 from nlap_local.policy.partial_json import read_partial
 from nlap_local.policy.schema import (
-    ACTION_TYPES,
     MATCHING_FIELD,
     MAX_REASONING_STEPS,
     MAX_STEP_CHARS,
@@ -28,15 +29,11 @@ from nlap_local.policy.schema import (
 )
 
 if TYPE_CHECKING:
+    from nlap_local.env.view import TaskFacts
     from nlap_local.perception.description import EpisodeDescription
-    from nlap_local.tasks.base import Task
 
-ANCHORS = ("none", "id", "point")  # free numbers; the id chosen, its point forced; the point chosen, its id forced
-MATCHINGS = ("none", "first", "after")  # no table; the table before the reasoning; after it
 # Pictures that show where things go (or what must not be crossed), never what is moved.
-BASE_PREFIXES = ("base", "bounds", "constraint")
-# Pictures of a demonstration or a definition: their objects are not on the table.
-DEMO_PREFIXES = ("demo_", "before_", "after_")
+BASE_ROLES = (DESTINATION, CONSTRAINT)
 # An object this close (LLM units, ~6 cm) to a position a prompt scene or frame shows stands in the way of
 # whatever goes there: it may be named and put anywhere, to clear the spot (rearranging often needs that).
 CLEAR_RADIUS = 120
@@ -50,10 +47,11 @@ class Picture:
 
     name: str
     ids: tuple[int, ...] | None = None
+    role: str = MOVED
 
     @property
     def is_base(self) -> bool:
-        return self.ids is None and self.name.startswith(BASE_PREFIXES)
+        return self.ids is None and self.role in BASE_ROLES
 
 
 @dataclass(frozen=True)
@@ -80,7 +78,7 @@ class PlanRules:
     put: tuple[tuple[int, int, int], ...] = ()
 
     @classmethod
-    def for_episode(cls, description: EpisodeDescription, task: Task, step_budget: int, *,
+    def for_episode(cls, description: EpisodeDescription, facts: TaskFacts, step_budget: int, *,
                     anchor: str, matching: str, reasoning: str, prefix_chars: int = 1200,
                     min_actions: int = 1, seen: tuple[Point, ...] = (),
                     put: tuple[tuple[int, int, int], ...] = ()) -> PlanRules:
@@ -90,8 +88,8 @@ class PlanRules:
         places = {(o.position.x, o.position.y) for image in description.prompt_images
                   if image.kind == "scene" and any(p.name == image.name for p in pictures)
                   for o in image.objects if o.position is not None}
-        return cls(anchor, matching, reasoning, task.primitive, step_budget, description.scene_ids, centres,
-                   tuple(sorted(places)), pictures, task.moves_unnamed, task.places_unnamed,
+        return cls(anchor, matching, reasoning, facts.primitive, step_budget, description.scene_ids, centres,
+                   tuple(sorted(places)), pictures, facts.moves_unnamed, facts.places_unnamed,
                    prefix_chars=prefix_chars, min_actions=min_actions, seen=seen, put=put)
 
     @property
@@ -236,7 +234,7 @@ class PlanRules:
         for action in done:
             shown.pop(action.get("target_object_id"), None)  # type: ignore[arg-type]
         targets, ends = self.allowed(table, where)
-        types = (self.primitive,) if self.matching != "none" else ACTION_TYPES
+        types = (self.primitive,) if self.matching != "none" else PRIMITIVES
         branches: list[dict[str, Any]] = []
         if "pick_and_place" in types:
             if self.anchor == "none":
@@ -256,12 +254,12 @@ def table_pictures(description: EpisodeDescription) -> tuple[Picture, ...]:
     """The prompt pictures the matching table keys, in prompt order (not demonstrations or definitions)."""
     pictures = []
     for image in description.prompt_images:
-        if image.name.startswith(DEMO_PREFIXES):
+        if image.role == DEMONSTRATION:
             continue
         if image.kind == "scene":
-            pictures.append(Picture(image.name, tuple(o.id for o in image.objects)))
+            pictures.append(Picture(image.name, tuple(o.id for o in image.objects), image.role))
         elif image.objects:
-            pictures.append(Picture(image.name))
+            pictures.append(Picture(image.name, role=image.role))
     return tuple(pictures)
 
 
@@ -305,27 +303,6 @@ def _pin(value: Any) -> dict[str, Any]:
     if value is None:
         return {"type": "null"}
     return {"enum": [value]}
-
-
-def truth_table(description: EpisodeDescription) -> dict[str, Any]:
-    """The matching table the simulator's truth gives (the perfect-text answer and the examples'): each
-    picture's objects -> the scene object with the same episode key, null where there is none."""
-    scene: dict[str, int] = {}
-    for obj in description.environment.objects:
-        key = description.id_to_key.get(obj.id)
-        if key is not None:
-            scene.setdefault(key, obj.id)
-
-    def match(object_id: int) -> int | None:
-        key = description.id_to_key.get(object_id)
-        return scene.get(key) if key is not None else None
-
-    images = {image.name: image for image in description.prompt_images}
-    table: dict[str, Any] = {}
-    for picture in table_pictures(description):
-        objects = images[picture.name].objects
-        table[picture.name] = match(objects[0].id) if picture.ids is None else {str(o.id): match(o.id) for o in objects}
-    return table
 
 
 def anchored_plan(actions: tuple[dict[str, Any], ...], rules: PlanRules, table: dict[str, Any] | None

@@ -6,28 +6,25 @@ import json
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from nlap_local.core.errors import ConfigError
 from nlap_local.core.paths import data_dir
 from nlap_local.core.registry import unknown_name
 from nlap_local.core.tomlfile import TableReader, load_toml
 
+if TYPE_CHECKING:
+    from nlap_local.env.view import TaskFacts
+
 EXAMPLE_KINDS = ("with_reasoning", "without_reasoning", "none")
 POLICIES = ("nlap", "cap")  # the paper's reasoning plus coordinates, or our code-as-policies programs
 REASONING_MODES = ("field", "prefix")
-# NLAP.md section 7: novel tasks borrow the example of a similar known task; every other task its own.
-PAPER_EXAMPLES = {
-    "follow_motion": "rearrange_then_restore",
-    "sweep_without_touching": "sweep_without_exceeding",
-    "same_texture": "same_shape",
-}
-SAME_TASK = "same_task"
+SAME_TASK = "same_task"  # PlannerConfig.example: show the episode's own task's example
 # Our modes (not the paper's), added to a condition's name with "+": "cot+anchored+matching+sc5". The plain
 # names take the orders measured best with Qwen2.5-Coder-0.5B on development seeds 5-6 (configs/modes-dev.toml,
 # docs/planner.md): the id before its point, the table after the reasoning.
-ANCHORS = ("none", "id", "point")
-MATCHINGS = ("none", "first", "after")
+ANCHORS = ("none", "id", "point")  # free numbers; the id chosen, its point forced; the point chosen, its id forced
+MATCHINGS = ("none", "first", "after")  # no table; the table before the reasoning; after it
 MODIFIERS = {"anchored": ("anchor", "id"), "anchored-id": ("anchor", "id"), "anchored-point": ("anchor", "point"),
              "matching": ("matching", "after"), "matching-first": ("matching", "first"),
              "matching-after": ("matching", "after"), "closed": ("loop", "closed")}
@@ -190,13 +187,12 @@ def example_tasks(root: Path | None = None) -> list[str]:
     return sorted(p.name for p in base.iterdir() if (p / "episode.json").is_file()) if base.is_dir() else []
 
 
-def example_for(task: str, choice: str | None = None) -> str:
-    """Which task's example an episode of `task` gets: the paper's table, `same_task`, or a task id."""
-    from nlap_local.tasks import canonical
-
+def example_for(facts: TaskFacts, choice: str | None = None) -> str:
+    """Which task's example an episode gets: the paper's (NLAP.md 7: novel tasks borrow a similar known task's,
+    as the task's facts say), its own with `same_task`, or the task id `choice`."""
     if choice is None:
-        return PAPER_EXAMPLES.get(task, task)
-    return task if choice == SAME_TASK else canonical(choice)
+        return facts.example_task
+    return facts.task if choice == SAME_TASK else choice
 
 
 def load_example(task: str, root: Path | None = None) -> Example:
@@ -219,11 +215,12 @@ def load_example(task: str, root: Path | None = None) -> Example:
                    tuple(data["actions"]), steps, data.get("matching"))
 
 
-def prompt_hash(condition: str, task: str, example: str | None = None, reasoning_mode: str | None = None,
+def prompt_hash(condition: str, example_task: str, reasoning_mode: str | None = None,
                 root: Path | None = None) -> str:
     """16 hex digits over everything of `prompts/` that shapes an episode's prompt before its description:
-    the condition file, its two templates, the reasoning mode, and the in-context example's files (when the
-    condition shows one). Known before anything runs, so a resume can tell whether a prompt changed."""
+    the condition file, its two templates, the reasoning mode, and the in-context example's files (those of
+    `example_task`, when the condition shows one). Known before anything runs, so a resume can tell whether a
+    prompt changed."""
     from nlap_local.core.hashing import sha256_text
 
     root = root or prompts_dir()
@@ -235,11 +232,11 @@ def prompt_hash(condition: str, task: str, example: str | None = None, reasoning
     if chosen.loop == "closed":
         parts += [load_template(name, root).source for name in ("closed_first", "closed_feedback")]
     if chosen.example != "none":
-        folder = root / "examples" / example_for(task, example)
+        folder = root / "examples" / example_task
         parts += [(folder / name).read_text(encoding="utf-8") if (folder / name).is_file() else ""
                   for name in ("episode.json", "reasoning.txt")]
         if chosen.policy == "cap":
-            folder = root / "cap" / "examples" / example_for(task, example)
+            folder = root / "cap" / "examples" / example_task
             parts += [(folder / name).read_text(encoding="utf-8") if (folder / name).is_file() else ""
                       for name in ("program.py", "reasoning.txt")]
     return sha256_text("\x00".join(parts))[:16]

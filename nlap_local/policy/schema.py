@@ -6,9 +6,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from nlap_local.env.actions import PRIMITIVES
 from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
 
-ACTION_TYPES = ("pick_and_place", "sweep")
 ACTION_FIELDS = ("action_type", "target_object_id", "rotation", "from", "to")
 REASONING_FIELD = "reasoning"
 MATCHING_FIELD = "matching"  # our matching mode's table (policy.plan_rules)
@@ -40,7 +40,7 @@ def action_schema(limits: PlanLimits | None) -> dict[str, Any]:
     rotation: dict[str, Any] = {"type": "integer", "minimum": -180, "maximum": 180} if strict else {"type": "number"}
     return {
         "type": "object",
-        "properties": {"action_type": {"enum": list(ACTION_TYPES)}, "target_object_id": target,
+        "properties": {"action_type": {"enum": list(PRIMITIVES)}, "target_object_id": target,
                        "rotation": rotation, "from": _point(strict), "to": _point(strict)},
         "required": list(ACTION_FIELDS),
         "additionalProperties": False,

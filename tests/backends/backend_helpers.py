@@ -7,11 +7,11 @@ from typing import Any
 
 import pytest
 
-from nlap_local.backends.bench import SCENES, SYSTEM
 from nlap_local.backends.catalog import DEFAULT_MODEL, get_entry
 from nlap_local.backends.constraint import OutputConstraint
 from nlap_local.backends.fetch import cache_state, pull
 from nlap_local.backends.protocol import GenerationRequest, Sampling
+from nlap_local.benchmarks.backends import SCENES, SYSTEM
 
 IDS = [3, 5, 7]
 

@@ -7,9 +7,9 @@ from typing import Any
 
 import pytest
 
-from nlap_local.backends.bench import plan_schema
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.constraint import OutputConstraint
+from nlap_local.benchmarks.backends import plan_schema
 
 from .backend_helpers import IDS, planning_request, require_module
 

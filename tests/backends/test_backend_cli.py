@@ -7,10 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
-from nlap_local.backends.bench import plan_schema
 from nlap_local.backends.catalog import ModelEntry
+from nlap_local.benchmarks.backends import plan_schema
 
 from .backend_helpers import require_module
 
@@ -56,7 +54,7 @@ def test_bench_backends_times_free_constrained_and_step_by_step_decoding(default
     assert "error" not in row, row
     assert row["constrained_valid"] and row["constrained_tokens"] > 1
     assert min(row["decode_free_tok_s"], row["decode_constrained_tok_s"], row["decode_constrained_stepwise_tok_s"]) > 0
-    # the ratio is of the unrounded speeds
-    expected = row["decode_constrained_stepwise_tok_s"] / row["decode_free_tok_s"]
-    assert row["stepwise_ratio"] == pytest.approx(expected, abs=0.005)
+    # the ratio is of the unrounded speeds, each printed to 0.1 tok/s: it lies within what those roundings allow
+    stepwise, free = row["decode_constrained_stepwise_tok_s"], row["decode_free_tok_s"]
+    assert (stepwise - 0.05) / (free + 0.05) - 0.0005 <= row["stepwise_ratio"] <= (stepwise + 0.05) / (free - 0.05) + 0.0005
     assert 0 < row["reuse_saved_tokens"] < row["reuse_prompt_tokens"]

@@ -8,11 +8,11 @@ from typing import Any
 
 import pytest
 
-from nlap_local.backends.bench import SCENES
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.constraint import OutputConstraint
 from nlap_local.backends.errors import ContextWindowFull
 from nlap_local.backends.protocol import Completion, GenerationRequest, stream_completions
+from nlap_local.benchmarks.backends import SCENES
 
 from .backend_helpers import IDS, planning_request, require_module
 

@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from nlap_local.backends.bench import plan_schema
 from nlap_local.backends.constraint import OutputConstraint, ReasoningPrefix, with_reasoning_field
 from nlap_local.backends.errors import ConstraintError, OutputValidationError
+from nlap_local.benchmarks.backends import plan_schema
 
 
 def action(**changes: object) -> dict[str, object]:

@@ -6,9 +6,9 @@ import re
 
 import pytest
 
-from nlap_local.backends.bench import plan_schema
 from nlap_local.backends.errors import ConstraintError
 from nlap_local.backends.gbnf import integer_range, schema_to_gbnf
+from nlap_local.benchmarks.backends import plan_schema
 
 
 def as_regex(gbnf: str) -> re.Pattern[str]:
@@ -57,7 +57,7 @@ def test_the_first_stage_of_our_modes_converts_for_a_server() -> None:
     from tests.policy.helpers import load_fixture
 
     description, budget = load_fixture("visual_manipulation")
-    rules = PlanRules.for_episode(description, get_task("visual_manipulation"), budget, anchor="id",
+    rules = PlanRules.for_episode(description, get_task("visual_manipulation").facts, budget, anchor="id",
                                   matching="first", reasoning="field")
     grammar = schema_to_gbnf(rules.constraint().schema)
     assert '"\\"matching\\": "' in grammar and '"\\"dragged_obj_1\\": "' in grammar

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from nlap_local.backends.bench import SCENES
 from nlap_local.backends.constraint import OutputConstraint
 from nlap_local.backends.hf_convert import MARKER, converted_dir
+from nlap_local.benchmarks.backends import SCENES
 
 from .backend_helpers import IDS, planning_request
 

@@ -15,12 +15,12 @@ from typing import Any, ClassVar
 
 import pytest
 
-from nlap_local.backends.bench import plan_schema
 from nlap_local.backends.check import check_backend
 from nlap_local.backends.constraint import OutputConstraint, ReasoningPrefix
 from nlap_local.backends.errors import ConstraintError, HttpBackendError
 from nlap_local.backends.fetch import require_cached
 from nlap_local.backends.openai_http import HttpConfig, OpenAIHttpBackend
+from nlap_local.benchmarks.backends import plan_schema
 from tests.waiting import wait_for
 
 from .backend_helpers import IDS, planning_request, require_module

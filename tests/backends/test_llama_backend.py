@@ -6,11 +6,11 @@ from typing import Any
 
 import pytest
 
-from nlap_local.backends.bench import SCENES, plan_schema
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.constraint import OutputConstraint, ReasoningPrefix, with_reasoning_field
 from nlap_local.backends.errors import ConstraintError
 from nlap_local.backends.protocol import GenerationRequest, Sampling, prefix_order
+from nlap_local.benchmarks.backends import SCENES, plan_schema
 
 from .backend_helpers import IDS, planning_request
 

@@ -7,12 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from nlap_local.backends.bench import plan_schema
 from nlap_local.backends.constraint import OutputConstraint
 from nlap_local.backends.errors import BackendError, ReplayMissError
 from nlap_local.backends.protocol import Backend, GenerationRequest, Sampling
 from nlap_local.backends.replay import ReplayBackend
 from nlap_local.backends.scripted import ScriptedBackend
+from nlap_local.benchmarks.backends import plan_schema
 
 PLAN = {"actions": [{"action_type": "sweep", "target_object_id": 5, "rotation": 0,
                      "from": {"x": 10, "y": 20}, "to": {"x": 30, "y": 40}}]}

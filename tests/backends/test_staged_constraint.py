@@ -8,8 +8,8 @@ from typing import Any
 import pytest
 
 from nlap_local.backends.protocol import Completion, GenerationRequest, Sampling, stream_completions
+from nlap_local.policy.nlap import Planner, PlannerConfig
 from nlap_local.policy.plan_rules import PlanRules
-from nlap_local.policy.planner import Planner, PlannerConfig
 from nlap_local.tasks import get_task
 from tests.policy.helpers import load_fixture
 
@@ -21,7 +21,7 @@ TABLE = '{"matching": {"dragged_obj": 4, "base_obj_1": 5, "base_obj_2": 10}, '
 
 def rules(anchor: str = "id", matching: str = "first") -> PlanRules:
     description, budget = load_fixture(TASK)
-    return PlanRules.for_episode(description, get_task(TASK), budget, anchor=anchor,
+    return PlanRules.for_episode(description, get_task(TASK).facts, budget, anchor=anchor,
                                  matching=matching, reasoning="field")
 
 
@@ -65,9 +65,9 @@ def test_a_second_pick_is_forced_to_start_where_the_first_put_the_object(llama_b
 
 
 def planner_request(condition: str, task: str = TASK) -> tuple[Planner, Any, GenerationRequest]:
-    description, budget = load_fixture(task)
+    description, _budget = load_fixture(task)
     planner = Planner(None, PlannerConfig(condition, sampling=Sampling(max_tokens=700)))  # type: ignore[arg-type]
-    prompt = planner.render(description, task, budget)
+    prompt = planner.render(description, get_task(task).facts)
     return planner, prompt, planner.request(prompt)
 
 

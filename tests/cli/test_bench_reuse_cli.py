@@ -47,7 +47,7 @@ def tokenizer(default_model: ModelEntry) -> Iterator[Any]:
 @pytest.mark.network
 @pytest.mark.slow
 def test_bench_reuse_counts_are_consistent_and_match_the_library(sweeps: tuple[Path, Path], tokenizer: Any) -> None:
-    from nlap_local.eval.reuse import condition_major, floor, in_order, sweep_prompts
+    from nlap_local.benchmarks.reuse import condition_major, floor, in_order, sweep_prompts
 
     shared, single = sweeps
     done = nlap("bench", "reuse", "--config", str(shared), "--config", str(single), "--json")

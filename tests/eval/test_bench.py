@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from nlap_local.backends.catalog import DEFAULT_MODEL, ModelEntry
+from nlap_local.benchmarks.reuse import condition_major, floor, in_order, sweep_prompts
 from nlap_local.cli.output import markdown_table
-from nlap_local.eval.reuse import condition_major, floor, in_order, sweep_prompts
 from nlap_local.eval.sweep import SweepConfig, validate
 
 SHARED_EXAMPLE_TASKS = ("rearrange_then_restore", "rotate", "follow_motion")  # follow_motion shows the first's example

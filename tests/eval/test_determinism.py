@@ -58,8 +58,8 @@ def test_a_difference_is_named_by_cell_and_field(tmp_path: Path) -> None:
     other = json.loads(json.dumps(base))
     other["plan"]["actions"][0]["rotation"] = 45
     other["seconds"]["total"] = 2.0
-    assert record_differences([base], [other]) == ["rotate/L1/0/m/cot/ground_truth: plan.actions[0].rotation: 90 != 45"]
-    assert record_differences([base], []) == ["rotate/L1/0/m/cot/ground_truth: only in the first run"]
+    assert record_differences([base], [other]) == ["rotate/L1/0/m/cot/ground_truth/kit: plan.actions[0].rotation: 90 != 45"]
+    assert record_differences([base], []) == ["rotate/L1/0/m/cot/ground_truth/kit: only in the first run"]
 
 
 def write_run(run: Path, records: list[dict[str, object]], transcripts: dict[str, dict[str, object]]) -> None:
@@ -97,7 +97,7 @@ def test_a_record_and_a_stray_transcript_in_one_run_only_are_differences(tmp_pat
                                                 str(dropped["transcript"]): document})
     write_run(tmp_path / "b", [kept], {str(kept["transcript"]): document})
     assert run_differences(tmp_path / "a", tmp_path / "b") == [
-        "rotate/L1/1/m/cot/ground_truth: only in the first run",
+        "rotate/L1/1/m/cot/ground_truth/kit: only in the first run",
         f"{dropped['transcript']}: transcript only in the first run"]
     # a transcript on disk that no record names (the process died before writing its record) still counts
     write_run(tmp_path / "c", [kept], {str(kept["transcript"]): document, str(dropped["transcript"]): document})

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -16,6 +17,8 @@ from nlap_local.eval.fingerprint import Fingerprints, changes, fingerprint
 from nlap_local.eval.run import SettingsChanged, run_sweep, store_for
 from nlap_local.eval.store import RECORD_SCHEMA, RecordStore
 from nlap_local.eval.sweep import SweepConfig, cells, validate
+from nlap_local.perception import DESCRIBERS
+from nlap_local.perception.noisy import Noisy
 from nlap_local.tasks.rotate import Rotate
 
 MODEL = "smollm2-135m-instruct-q4_1"
@@ -50,8 +53,8 @@ def test_a_record_carries_schema_fingerprint_settings_decoding_and_packages(tmp_
     assert model["schema"] == RECORD_SCHEMA == 2
     assert re.fullmatch(r"fp1-[0-9a-f]{16}", model["fingerprint"])
     assert model["fingerprint"] == fingerprint(model["settings"])
-    assert set(model["settings"]) == {"fingerprint_version", "task_version", "task_code", "model_sha256", "backend",
-                                      "decoding", "prompt"}
+    assert set(model["settings"]) == {"fingerprint_version", "task_version", "task_code", "describer",
+                                      "model_sha256", "backend", "decoding", "prompt"}
     assert model["settings"]["backend"] == "llama_cpp" and len(model["settings"]["model_sha256"]) == 64
     assert model["decoding"] == model["settings"]["decoding"] == {"temperature": 0.0, "top_p": 1.0, "top_k": 0,
                                                                   "max_tokens": 1024, "seed": 0}
@@ -143,3 +146,49 @@ def test_compare_refuses_mixed_schemas_and_flags_mixed_task_versions(tmp_path: P
     store.path.write_text(json.dumps({k: v for k, v in record.items() if k != "schema"}) + "\n")
     with pytest.raises(NlapError, match=r"different schemas \(schema 1: b; schema 2: a\)"):
         merged_records([a, b])
+
+
+NOISY = "noisy:p_texture=0.5,p_shape=0.5,sigma=40"
+
+
+def test_a_noisy_sweep_with_options_differs_from_ground_truth_and_says_which_options(tmp_path: Path) -> None:
+    recorder = Recorder()
+    config = sweep(tasks=("visual_manipulation",), models=(MODEL, "perfect-text"),
+                   describers=("ground_truth", "noisy:sigma=40,p_shape=0.5,p_texture=0.5"))
+    assert config.describers == ("ground_truth", NOISY)  # one label per configuration, options in declared order
+    run_sweep(config, tmp_path, progress=False, factory=recorder)
+    records = store_for(tmp_path).load().records
+    assert {r["describer"] for r in records} == {"ground_truth", NOISY}
+    for record in records:
+        options = record["settings"]["describer"]
+        if record["describer"] == NOISY:
+            assert options == {"p_texture": 0.5, "p_shape": 0.5, "p_drop": 0.0, "sigma": 40.0,
+                               "sigma_rotation": 0.0, "base": "ground_truth"}
+        else:
+            assert options == {"rotation": None}
+    # two seeds x two describers: four different scenes read (noisy text equal to the truth would give two)
+    assert len(recorder.requests) == 4 and len({r.messages[-1].content for r in recorder.requests}) == 4
+    fingerprints = {r["describer"]: r["fingerprint"] for r in records if r["model"] == MODEL and r["seed"] == 0}
+    assert fingerprints["ground_truth"] != fingerprints[NOISY]
+
+
+@dataclass(frozen=True)
+class Tunable(Noisy):
+    """The noisy describer as first written."""
+
+
+@dataclass(frozen=True)
+class TunableLater(Noisy):
+    """The same describer after its default position noise changed."""
+
+    sigma: float = 4.0
+
+
+def test_a_describer_default_that_changes_under_the_same_label_is_refused(tmp_path: Path) -> None:
+    with DESCRIBERS.registered("tunable", "tests.eval.test_fingerprint:Tunable"):
+        config = sweep(tasks=("rotate",), models=("perfect-text",), describers=("tunable:p_shape=0.2",))
+        run_sweep(config, tmp_path, progress=False)
+        assert run_sweep(config, tmp_path, progress=False).ran == 0
+    with (DESCRIBERS.registered("tunable", "tests.eval.test_fingerprint:TunableLater"),
+          pytest.raises(SettingsChanged, match=r"describer.sigma: 0.0 -> 4.0 \(2 cells\)")):
+        run_sweep(config, tmp_path, progress=False)

@@ -21,7 +21,7 @@ from nlap_local.core.errors import ConfigError, UnknownNameError
 from nlap_local.eval.run import run_sweep, store_for
 from nlap_local.eval.store import cell_key
 from nlap_local.eval.sweep import SweepConfig, cells, load_sweep, validate
-from nlap_local.policy.planner import format_output
+from nlap_local.policy.nlap import format_output
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 

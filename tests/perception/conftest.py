@@ -7,10 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from nlap_local.perception import describe
 from nlap_local.perception.description import EpisodeDescription
 from nlap_local.tasks import TASK_IDS, get_task
 from nlap_local.tasks.spec import EpisodeSpec, ObjectSpec
+from tests.sides import described
 
 SEEDS = (0, 1, 2)
 
@@ -48,8 +48,8 @@ def build_case(task_id: str, seed: int) -> Case:
     task = get_task(task_id)
     spec = task.sample(seed, task.levels[0])
     with task.build(spec) as episode:
-        description = describe(episode)
-        again = describe(episode).to_text()
+        description = described(task, episode)
+        again = described(task, episode).to_text()
         bodies = episode.scene_objects()
         prompt = episode.render_prompt()
         return Case(task_id, seed, spec, description, episode.render_views()["front"].segm, bodies,

@@ -30,7 +30,7 @@ def test_json_is_one_document_with_the_text_and_the_hidden_maps() -> None:
     doc = json.loads(out.stdout)
     assert (doc["task"], doc["level"], doc["seed"], doc["describer"]) == ("twist", "L1", 0, "noisy")
     scene = doc["description"]["environment"]
-    assert sorted(doc["hidden"]["id_to_body"]) == sorted(str(o["id"]) for o in scene)
+    assert sorted(doc["hidden"]["id_to_segm"]) == sorted(str(o["id"]) for o in scene)
     assert doc["text"].endswith("\n".join(json.dumps(o, separators=(", ", ": ")) for o in scene))
     again = nlap("describe", "--task", "twist", "--describer", "noisy", "-o", "p_drop=0.5", "-o", "sigma=16",
                  "--noise-seed", "4", "--json")

@@ -60,5 +60,5 @@ def test_dict_form_holds_what_the_text_shows_and_objects_run_in_id_order() -> No
     assert data["prompt"] == episode.prompt
     assert data["environment"] == [o.to_dict() for o in episode.environment.objects]
     assert [image["name"] for image in data["prompt_images"]] == ["dragged_obj_1", "base_obj"]  # type: ignore[union-attr]
-    assert "id_to_body" not in data
+    assert "id_to_segm" not in data
     assert [o.id for o in episode.objects] == [1, 2, 4, 3]

@@ -8,7 +8,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
-from nlap_local.perception import describe
 from nlap_local.perception.ground_truth import (
     Numbering,
     Subject,
@@ -19,6 +18,7 @@ from nlap_local.perception.ground_truth import (
 from nlap_local.perception.space import object_to_table, space_to_pixel
 from nlap_local.tasks import get_task
 from nlap_local.tasks.spec import ObjectSpec, TablePose
+from tests.sides import described
 
 if TYPE_CHECKING:
     from .conftest import Case
@@ -42,10 +42,10 @@ def test_ids_run_from_one_in_listing_order_prompt_objects_then_frames_then_scene
 def test_names_come_from_the_spec_and_the_body_map_is_right(cases: list[Case]) -> None:
     for case in cases:
         d = case.description
-        assert sorted(d.id_to_body) == sorted(d.scene_ids)
-        assert len(set(d.id_to_body.values())) == len(d.id_to_body)
+        assert sorted(d.id_to_segm) == sorted(d.scene_ids)
+        assert len(set(d.id_to_segm.values())) == len(d.id_to_segm)
         for obj in d.environment.objects:
-            spec = case.bodies[d.id_to_body[obj.id]]
+            spec = case.bodies[d.id_to_segm[obj.id]]
             assert (obj.shape, obj.texture, d.id_to_key[obj.id]) == (spec.shape, spec.texture, spec.key)
         for image in d.prompt_images:
             shown = {o.key: o for o in case.prompt_bodies[image.name].values()}
@@ -57,7 +57,7 @@ def test_names_come_from_the_spec_and_the_body_map_is_right(cases: list[Case]) -
 def test_every_visible_object_is_listed_and_nothing_else(cases: list[Case]) -> None:
     for case in cases:
         visible = {b for b in case.bodies if (case.front == b).any()}
-        assert set(case.description.id_to_body.values()) == visible, case.task
+        assert set(case.description.id_to_segm.values()) == visible, case.task
     assert sum(len(c.description.scene_ids) for c in cases) >= 3 * len(cases)
 
 
@@ -81,7 +81,7 @@ def test_positions_lie_inside_the_mask_bounding_box_and_sizes_are_its_extent(cas
     for case in cases:
         d = case.description
         for obj in d.environment.objects:
-            body = d.id_to_body[obj.id]
+            body = d.id_to_segm[obj.id]
             assert obj.position is not None and obj.size is not None
             assert _in_bounding_box((obj.position.x, obj.position.y), case.front, body), (case.task, obj)
             rows, cols = np.nonzero(case.front == body)
@@ -114,7 +114,7 @@ def test_positions_map_back_to_the_table_within_one_centimetre(cases: list[Case]
     for case in cases:
         d = case.description
         for obj in d.environment.objects:
-            body = d.id_to_body[obj.id]
+            body = d.id_to_segm[obj.id]
             if not _isolated(case.front, body, list(case.bodies)) or case.bodies[body].scale != (1.0, 1.0, 1.0):
                 continue
             assert obj.position is not None
@@ -147,12 +147,12 @@ def test_same_seed_same_text_and_a_fresh_build_agrees(cases: list[Case]) -> None
     for case in cases[:: len(cases) // 4]:
         task = get_task(case.task)
         with task.build(task.sample(case.seed, task.levels[0])) as episode:
-            assert describe(episode).to_text() == case.description.to_text()
+            assert described(task, episode).to_text() == case.description.to_text()
 
 
 def test_scene_listing_is_shuffled_by_the_episode_seed(cases: list[Case]) -> None:
     """Listing order must not follow body order (which is spawn order: the target first)."""
-    orders = [[c.description.id_to_body[i] for i in c.description.scene_ids] for c in cases
+    orders = [[c.description.id_to_segm[i] for i in c.description.scene_ids] for c in cases
               if len(c.description.scene_ids) >= 3]
     assert any(order != sorted(order) for order in orders)
     assert sum(order == sorted(order) for order in orders) < len(orders) / 2
@@ -188,7 +188,7 @@ def test_describe_image_measures_masks_and_leaves_out_what_it_cannot_see() -> No
                            rng=np.random.default_rng(0), scene_bodies=True)
     assert len(image.objects) == 1
     obj = image.objects[0]
-    assert obj.id == 4 and ids.id_to_body == {4: 5} and ids.id_to_key == {4: "a"} and ids.next_id == 5
+    assert obj.id == 4 and ids.id_to_segm == {4: 5} and ids.id_to_key == {4: "a"} and ids.next_id == 5
     assert obj.size is not None and (obj.size.width, obj.size.height) == (24, 16)
     assert obj.position is not None and (obj.position.x, obj.position.y) == (8 * 21 + 4, 1024 - 8 * 10.5 - 4)
 
@@ -197,7 +197,7 @@ def test_describe_image_measures_masks_and_leaves_out_what_it_cannot_see() -> No
 def test_rotation_option_overrides_the_task_default(option: dict[str, object]) -> None:
     task = get_task("visual_manipulation")
     with task.build(task.sample(0, "L1")) as episode:
-        description = describe(episode, **option)
+        description = described(task, episode, **option)
     wanted = option["rotation"] is True
     assert all((o.rotation is not None) == wanted for o in description.environment.objects)
 
@@ -212,7 +212,7 @@ def test_object_image_sizes_show_the_novel_height_adjective() -> None:
         if pairs[0][0].objects[0].scale == pairs[0][1].objects[0].scale:
             continue  # a lighter/darker episode
         with task.build(spec) as episode:
-            images = {image.name: image.objects[0] for image in describe(episode).prompt_images}
+            images = {image.name: image.objects[0] for image in described(task, episode).prompt_images}
         for more, less in pairs:
             a, b = images[more.name].size, images[less.name].size
             assert a is not None and b is not None

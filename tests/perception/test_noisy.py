@@ -8,12 +8,13 @@ from typing import TYPE_CHECKING
 import pytest
 
 from nlap_local.core.errors import NlapError, UnknownNameError
-from nlap_local.perception import DESCRIBERS, describe, describer
+from nlap_local.perception import DESCRIBERS, describer
 from nlap_local.perception.confusion import SHAPE_GROUPS, confusable_shapes, confusable_textures
 from nlap_local.perception.description import EpisodeDescription
 from nlap_local.perception.noisy import Noisy, noise_rng
 from nlap_local.sim.vocab import EXTRA_TEXTURES, SHAPES, TEXTURES
 from nlap_local.tasks import get_task
+from tests.sides import described
 
 if TYPE_CHECKING:
     from .conftest import Case
@@ -24,7 +25,7 @@ def corrupt(clean: EpisodeDescription, seed: int = 0, **noise: float) -> Episode
 
 
 def same(a: EpisodeDescription, b: EpisodeDescription) -> bool:
-    return a == b and a.to_text() == b.to_text() and a.id_to_body == b.id_to_body and a.id_to_key == b.id_to_key
+    return a == b and a.to_text() == b.to_text() and a.id_to_segm == b.id_to_segm and a.id_to_key == b.id_to_key
 
 
 def test_no_noise_equals_the_base(cases: list[Case]) -> None:
@@ -35,10 +36,10 @@ def test_no_noise_equals_the_base(cases: list[Case]) -> None:
 def test_no_noise_through_the_registry_equals_ground_truth() -> None:
     task = get_task("follow_order")
     with task.build(task.sample(3, "L1")) as episode:
-        assert same(describe(episode, "noisy", seed=5), describe(episode))
-        noisy = describe(episode, "noisy", seed=5, p_texture="0.5", p_shape=0.5, sigma="20", p_drop=0.2)
-        assert same(describe(episode, "noisy", seed=5, p_texture=0.5, p_shape=0.5, sigma=20, p_drop=0.2), noisy)
-        assert noisy.to_text() != describe(episode).to_text()
+        assert same(described(task, episode, "noisy", seed=5), described(task, episode))
+        noisy = described(task, episode, "noisy", seed=5, p_texture="0.5", p_shape=0.5, sigma="20", p_drop=0.2)
+        assert same(described(task, episode, "noisy", seed=5, p_texture=0.5, p_shape=0.5, sigma=20, p_drop=0.2), noisy)
+        assert noisy.to_text() != described(task, episode).to_text()
 
 
 def test_a_seed_fixes_the_errors_and_another_seed_changes_them(cases: list[Case]) -> None:
@@ -79,14 +80,14 @@ def test_jitter_moves_positions_by_about_sigma_and_stays_in_space(cases: list[Ca
 def test_drops_only_hit_scene_images_and_ids_are_renumbered(cases: list[Case]) -> None:
     for case in cases:
         noisy = corrupt(case.description, case.seed, p_drop=1.0)
-        assert noisy.environment.objects == () and noisy.id_to_body == {}
+        assert noisy.environment.objects == () and noisy.id_to_segm == {}
         for a, b in zip(case.description.prompt_images, noisy.prompt_images, strict=True):
             assert len(b.objects) == (len(a.objects) if a.kind == "object" else 0)
     for case in cases:
         noisy = corrupt(case.description, case.seed, p_drop=0.5)
         assert [o.id for o in noisy.objects] == list(range(1, len(noisy.objects) + 1))
-        kept = {case.description.id_to_key[i]: b for i, b in case.description.id_to_body.items()}
-        for new_id, body in noisy.id_to_body.items():
+        kept = {case.description.id_to_key[i]: b for i, b in case.description.id_to_segm.items()}
+        for new_id, body in noisy.id_to_segm.items():
             assert kept[noisy.id_to_key[new_id]] == body  # the side maps follow the renumbering
 
 

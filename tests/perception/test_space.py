@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from nlap_local.perception import SPACE_HEIGHT, SPACE_WIDTH
+from nlap_local.perception import SPACE_HEIGHT, SPACE_WIDTH, space
 from nlap_local.perception.space import (
     centroid_height,
     in_space,
@@ -20,6 +20,7 @@ from nlap_local.perception.space import (
     table_to_space,
 )
 from nlap_local.sim.camera import FRONT
+from nlap_local.sim.vocab import ACTION_HIGH, ACTION_LOW
 
 
 def test_pixel_centres_and_image_edges() -> None:
@@ -94,3 +95,56 @@ def test_in_space_rounds_and_clips() -> None:
     assert in_space(10.5, 3.49) == (11, 3)
     assert in_space(-5, 2000) == (0, SPACE_HEIGHT)
     assert in_space(4000, -1) == (SPACE_WIDTH, 0)
+
+
+def test_integer_round_trip_stays_under_5_mm_over_the_whole_workspace() -> None:
+    worst = 0.0
+    for x in np.linspace(ACTION_LOW[0], ACTION_HIGH[0], 41):
+        for y in np.linspace(ACTION_LOW[1], ACTION_HIGH[1], 81):
+            px, py = space.table_to_llm_point(float(x), float(y))  # what a model would write: integers
+            back = space.action_point(px, py)
+            worst = max(worst, math.dist((x, y), (back.x, back.y)))
+    assert worst < 0.005
+    assert worst < 0.001  # measured: one LLM unit is under 1 mm anywhere on the table
+
+
+def test_float_round_trip_is_exact() -> None:
+    for x, y in [(0.3, -0.4), (0.5, 0.0), (0.7, 0.45)]:
+        sx, sy = space.table_to_space(x, y)
+        assert space.space_to_table(sx, sy) == pytest.approx((x, y), abs=1e-9)
+
+
+def test_axes_point_the_way_the_system_prompt_says() -> None:
+    cx, cy = space.table_to_space(0.5, 0.0)
+    right, _ = space.table_to_space(0.5, 0.2)  # world +y is picture right
+    _, farther = space.table_to_space(0.4, 0.0)  # away from the front camera is picture up
+    assert right > cx and farther > cy
+    x0, y0, x1, y1 = space.reachable_box()
+    assert 0 < x0 < x1 < 2048 and 0 < y0 < y1 < 1024
+
+
+def test_points_outside_the_action_box_are_clipped_and_flagged() -> None:
+    inside = space.action_point(1028, 388)
+    assert not inside.clipped
+    far = space.action_point(1028, 1000)  # beyond the reachable rows
+    assert far.clipped and far.x == pytest.approx(ACTION_LOW[0])
+    corner = space.action_point(0, 0)
+    assert corner.clipped and (corner.x, corner.y) == pytest.approx((ACTION_HIGH[0], ACTION_LOW[1]))
+
+
+def test_rotation_is_clockwise_degrees_and_round_trips() -> None:
+    assert space.rotation_to_yaw_delta(90) == pytest.approx(-math.pi / 2)  # clockwise from above: yaw decreases
+    for degrees in (-170, -45, 0, 30, 90, 180):
+        assert space.yaw_delta_to_rotation(space.rotation_to_yaw_delta(degrees)) == degrees
+
+
+def test_one_rounding_rule_halves_up_and_clipping_is_separate() -> None:
+    assert space.round_point(1.5, 2.5) == (2, 3)  # a program's midpoint of two integers rounds up, as describers do
+    assert space.round_point(-0.5, 2047.49) == (0, 2047)
+    assert space.round_point(3000.4, -7.6) == (3000, -8)  # outside stays outside: the executor flags it
+    assert space.in_space(3000.4, -7.6) == (2048, 0)
+    assert space.table_to_llm_point(0.5, 0.0) == space.in_space(*space.table_to_space(0.5, 0.0))
+
+
+def test_plan_rotation_is_in_the_half_open_turn() -> None:
+    assert [space.plan_rotation(d) for d in (0, 180, 181, -180, 359.6, 540)] == [0, 180, -179, 180, 0, 180]

@@ -14,6 +14,7 @@ from typing import Any
 
 import pytest
 
+from nlap_local.eval.examples import path_of
 from nlap_local.perception.description import (
     EpisodeDescription,
     Extent,
@@ -33,7 +34,6 @@ from nlap_local.policy.cap.api import (
     oracle_program,
 )
 from nlap_local.policy.cap.sandbox import BUILTINS, ERROR, OK, REJECTED, ApiCall, ObjectView, run_program
-from nlap_local.policy.examples import path_of
 from nlap_local.policy.prompts import prompts_dir
 from nlap_local.tasks import TASK_IDS
 
@@ -64,27 +64,30 @@ def with_reasoning(task: str) -> str:
 
 @dataclass(frozen=True)
 class Built:
-    task: Any
-    spec: Any
+    task: str
+    level: str
+    seed: int
     description: EpisodeDescription
     stored: dict[str, Any]
+    oracle: Any  # eval.perfect.OraclePlan
 
 
 @pytest.fixture(scope="module")
 def built() -> dict[str, Built]:
     """Every example's episode, rebuilt from its seed and level as examples.generate does (built once)."""
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.eval.perfect import oracle_plan
     from nlap_local.perception import describe
-    from nlap_local.tasks import get_task
 
     out = {}
     for task_id in TASK_IDS:
         stored = json.loads(path_of(task_id).read_text(encoding="utf-8"))
-        task = get_task(task_id)
-        spec = task.sample(int(stored["seed"]), stored["level"])
-        with task.build(spec) as episode:
-            description = describe(episode)
+        seed, level = int(stored["seed"]), stored["level"]
+        with get_bench("kit").open(task_id, level, seed) as episode:
+            description = describe(episode.view, privileged=episode.privileged)
+            oracle = oracle_plan(episode.privileged, description, episode.view.facts.primitive)
         assert description.to_text() == stored["description"], f"{task_id}: the example's episode changed"
-        out[task_id] = Built(task, spec, description, stored)
+        out[task_id] = Built(task_id, level, seed, description, stored, oracle)
     return out
 
 
@@ -95,9 +98,10 @@ def run_actions(source: str, description: EpisodeDescription) -> tuple[dict[str,
 
 
 def solves(b: Built, actions: tuple[dict[str, Any], ...]) -> bool:
-    from nlap_local.policy.perfect import solves as perfect_solves
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.eval.perfect import solves as perfect_solves
 
-    return perfect_solves(b.task, b.spec, actions, b.description.id_to_body)
+    return perfect_solves(get_bench("kit"), b.task, b.level, b.seed, actions, b.description.id_to_segm)
 
 
 def near(p: dict[str, int], q: dict[str, int], limit: float) -> bool:
@@ -174,10 +178,8 @@ def test_oracle_program_reproduces_the_example_plan(task: str, built: dict[str, 
 @pytest.mark.parametrize("task", TASK_IDS)
 def test_oracle_program_of_the_oracle_plan_reaches_the_ceiling(task: str, built: dict[str, Built]) -> None:
     """The perfect-text CaP form of the oracle's own plan: the same plan back, ids included, and it solves."""
-    from nlap_local.policy.perfect import oracle_plan
-
     b = built[task]
-    plan = oracle_plan(b.task, b.spec, b.description)
+    plan = b.oracle
     actions = run_actions(oracle_program(plan.actions), b.description)
     assert actions == plan.actions
     assert solves(b, actions)
@@ -392,7 +394,9 @@ def test_actions_from_calls_refuses_calls_the_api_refuses() -> None:
 
 
 def test_a_program_missing_its_object_fails_as_an_nlap_plan_would(built: dict[str, Built]) -> None:
-    from nlap_local.policy.execute import NOTHING_PICKED, TASK_CHECK_FAILED, execute
+    from nlap_local.eval.audit import actuator
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.policy.execute import NOTHING_PICKED, TASK_CHECK_FAILED
     from nlap_local.policy.parse import ParsedPlan, action_from_dict
 
     b = built["visual_manipulation"]  # red block 3 at (1661, 625), cyan bowl 4 at (871, 656), letter M 5
@@ -403,9 +407,9 @@ def test_a_program_missing_its_object_fails_as_an_nlap_plan_would(built: dict[st
     ):
         actions = run_actions(source, b.description)
         assert actions[0]["target_object_id"] == target
-        with b.task.build(b.spec) as episode:
-            outcome = execute(episode, ParsedPlan((), tuple(action_from_dict(a) for a in actions)),
-                              b.description.id_to_body)
+        with get_bench("kit").open(b.task, b.level, b.seed) as episode:
+            outcome = actuator(episode).execute(ParsedPlan((), tuple(action_from_dict(a) for a in actions)),
+                                                b.description.id_to_segm)
         assert outcome.reason == reason, outcome.detail
 
 

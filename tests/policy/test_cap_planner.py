@@ -12,6 +12,8 @@ from nlap_local.backends.constraint import OutputConstraint
 from nlap_local.backends.http_dialects import DIALECTS, constraint_fields
 from nlap_local.backends.scripted import ScriptedBackend
 from nlap_local.core.errors import ConfigError
+from nlap_local.eval.ceiling import run_row
+from nlap_local.eval.rollout import run_episode
 from nlap_local.policy.cap.api import API_DOC
 from nlap_local.policy.cap.planner import (
     CapPlanner,
@@ -21,12 +23,10 @@ from nlap_local.policy.cap.planner import (
     program_constraint,
     without_fences,
 )
-from nlap_local.policy.ceiling import run_row
 from nlap_local.policy.execute import PROGRAM_ERROR, PROGRAM_REJECTED, REASONS
-from nlap_local.policy.planner import Planner, PlannerConfig
-from nlap_local.policy.planners import make_planner
+from nlap_local.policy.nlap import Planner, PlannerConfig
+from nlap_local.policy.policies import make_policy
 from nlap_local.policy.prompts import load_condition, prompt_hash
-from nlap_local.policy.rollout import run_episode
 from nlap_local.tasks import TASK_IDS, get_task
 
 MODEL = "smollm2-135m-instruct-q4_1"  # a catalog id for the sweep's records; a scripted backend answers
@@ -60,7 +60,7 @@ def test_the_cap_conditions_are_ours_and_take_no_nlap_modes() -> None:
 def test_cap_and_closed_loop_sweeps_load_their_models_with_room_for_their_prompts() -> None:
     from nlap_local.policy import closed_loop
     from nlap_local.policy.cap import planner as cap
-    from nlap_local.policy.planners import context_window
+    from nlap_local.policy.policies import context_window
 
     assert context_window(["cot", "no_cot+anchored"]) is None  # the paper's prompts fit the default 4096
     assert context_window(["cot", "cap-cot"]) == cap.CONTEXT == 8192
@@ -68,8 +68,9 @@ def test_cap_and_closed_loop_sweeps_load_their_models_with_room_for_their_prompt
 
 
 def test_the_planner_follows_the_condition() -> None:
-    assert type(make_planner(ScriptedBackend([]), PlannerConfig("cap-cot"))) is CapPlanner
-    assert type(make_planner(ScriptedBackend([]), PlannerConfig("cot"))) is Planner
+    assert type(make_policy(PlannerConfig("cap-cot"), ScriptedBackend([])).planner) is CapPlanner
+    assert type(make_policy(PlannerConfig("cot"), ScriptedBackend([])).planner) is Planner
+    assert type(make_policy(PlannerConfig("cot+closed"), ScriptedBackend([]))).__name__ == "ClosedLoop"
     with pytest.raises(ConfigError, match="not a code-as-policies condition"):
         CapPlanner(ScriptedBackend([]), PlannerConfig("cot"))
     with pytest.raises(ConfigError, match="reasoning mode"):
@@ -93,15 +94,14 @@ def test_the_prompt_carries_the_api_the_example_program_and_the_budget() -> None
 @pytest.mark.parametrize("condition", ["cap-cot", "cap-no_cot"])
 @pytest.mark.parametrize("task", TASK_IDS)
 def test_every_cap_condition_renders_every_task(task: str, condition: str) -> None:
-    from nlap_local.policy.prompts import PAPER_EXAMPLES
     from tests.policy.helpers import load_fixture
 
     description, budget = load_fixture(task)
-    prompt = CapPlanner(ScriptedBackend([]), PlannerConfig(condition)).render(description, task, budget)
+    prompt = CapPlanner(ScriptedBackend([]), PlannerConfig(condition)).render(description, get_task(task).facts)
     text = prompt.system + prompt.user
     assert "{{" not in text and "{%" not in text and "Undefined" not in text
     assert prompt.user.rstrip().endswith("OUTPUT:") and description.to_text() in prompt.user
-    assert prompt.example_task == PAPER_EXAMPLES.get(task, task)
+    assert prompt.example_task == get_task(task).facts.example_task
     assert prompt.limits.max_actions == budget and f"at most {budget} time" in prompt.user
 
 

@@ -11,7 +11,7 @@ from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.protocol import Sampling
 from nlap_local.policy.cap.planner import program_constraint
 from nlap_local.policy.execute import REASONS
-from nlap_local.policy.planner import PlannerConfig
+from nlap_local.policy.nlap import PlannerConfig
 
 pytestmark = [pytest.mark.slow]
 
@@ -39,7 +39,7 @@ def backend(request: pytest.FixtureRequest, default_model: ModelEntry) -> Iterat
 
 
 def test_the_program_grammar_holds_while_decoding(backend: Any, grammar: Any) -> None:
-    from nlap_local.policy.rollout import run_episode
+    from nlap_local.eval.rollout import run_episode
 
     run = run_episode(*EPISODE, backend, CONFIG)
     text = run.result.completion.text

@@ -8,9 +8,9 @@ import sys
 
 import pytest
 
-from nlap_local.policy.ceiling import run_row
-from nlap_local.policy.planner import PlannerConfig
-from nlap_local.policy.rollout import run_episode
+from nlap_local.eval.ceiling import run_row
+from nlap_local.eval.rollout import run_episode
+from nlap_local.policy.nlap import PlannerConfig
 from nlap_local.tasks import TASK_IDS, get_task
 
 SEEDS = (0, 1, 2)
@@ -36,7 +36,7 @@ def test_the_scripted_reply_went_through_the_strict_constraint() -> None:
 
 
 def test_the_ceiling_module_prints_one_json_document() -> None:
-    out = subprocess.run([sys.executable, "-m", "nlap_local.policy.ceiling", "--tasks", "visual_manipulation",
+    out = subprocess.run([sys.executable, "-m", "nlap_local.eval.ceiling", "--tasks", "visual_manipulation",
                           "--seeds", "2", "--json"], capture_output=True, text=True, check=True, timeout=300)
     rows = json.loads(out.stdout)["rows"]
     assert rows[0]["task"] == "visual_manipulation" and rows[0]["successes"] == 2

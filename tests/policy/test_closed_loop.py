@@ -13,13 +13,19 @@ import pytest
 from nlap_local.backends.protocol import GenerationRequest
 from nlap_local.backends.scripted import ScriptedBackend
 from nlap_local.core.errors import ConfigError
-from nlap_local.perception.description import EpisodeDescription, ImageDescription, ObjectDescription, Point
-from nlap_local.policy.ceiling import run_row
-from nlap_local.policy.closed_loop import stable_ids
+from nlap_local.eval.ceiling import run_row
+from nlap_local.eval.rollout import EpisodeCell, run_episode, run_episodes
+from nlap_local.perception.description import (
+    EpisodeDescription,
+    Extent,
+    ImageDescription,
+    ObjectDescription,
+    Point,
+)
+from nlap_local.policy.closed_loop import moved_ids, stable_ids
 from nlap_local.policy.execute import NO_VALID_PLAN, NOTHING_PICKED, TASK_CHECK_FAILED, WRONG_OBJECT
-from nlap_local.policy.planner import PlannerConfig, format_output
+from nlap_local.policy.nlap import PlannerConfig, format_output
 from nlap_local.policy.prompts import load_condition, prompt_hash
-from nlap_local.policy.rollout import EpisodeCell, run_episode, run_episodes
 from nlap_local.tasks import TASK_IDS, get_task
 
 TASK, SEED = "follow_order", 0  # two pick-and-places: the loop has a second round to plan
@@ -27,13 +33,15 @@ MODEL = "smollm2-135m-instruct-q4_1"  # a catalog id for the sweep's records; a 
 
 
 def oracle_actions(task: str = TASK, seed: int = SEED) -> tuple[dict[str, Any], ...]:
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.eval.perfect import oracle_plan
     from nlap_local.perception import describe
-    from nlap_local.policy.perfect import oracle_plan
 
-    t = get_task(task)
-    spec = t.sample(seed, t.levels[0])
-    with t.build(spec) as episode:
-        return oracle_plan(t, spec, describe(episode)).actions
+    kit = get_bench("kit")
+    with kit.open(task, kit.levels(task)[0], seed) as opened:
+        assert opened.privileged is not None
+        description = describe(opened.view, privileged=opened.privileged)
+        return oracle_plan(opened.privileged, description, opened.view.facts.primitive).actions
 
 
 def answer(*actions: dict[str, Any]) -> str:
@@ -46,11 +54,11 @@ def rounds_of(replies: list[str], condition: str = "cot+closed", task: str = TAS
 
 
 def scene_objects(task: str, seed: int = SEED) -> tuple[ObjectDescription, ...]:
-    from nlap_local.perception import describe
+    from tests.sides import described
 
     t = get_task(task)
     with t.build(t.sample(seed, t.levels[0])) as episode:
-        return describe(episode).environment.objects
+        return described(t, episode).environment.objects
 
 
 def scene_object(description: EpisodeDescription, object_id: int) -> ObjectDescription:
@@ -102,9 +110,9 @@ def test_feedback_after_a_move_as_meant_shows_where_the_object_is_now() -> None:
 
 def empty_spot(objects: tuple[ObjectDescription, ...]) -> dict[str, int]:
     """A reachable point far from every described object."""
-    from nlap_local.policy import coords
+    from nlap_local.perception.space import reachable_box
 
-    x0, y0, x1, y1 = coords.reachable_box()
+    x0, y0, x1, y1 = reachable_box()
     grid = [(x, y) for x in range(int(x0) + 40, int(x1) - 40, 40) for y in range(int(y0) + 40, int(y1) - 40, 40)]
     centres = [(o.position.x, o.position.y) for o in objects if o.position is not None]
     x, y = max(grid, key=lambda p: min((p[0] - c[0]) ** 2 + (p[1] - c[1]) ** 2 for c in centres))
@@ -146,7 +154,7 @@ def test_an_empty_plan_says_done_and_stops_the_loop() -> None:
     assert run.outcome.reason == TASK_CHECK_FAILED  # it stopped one action short
     assert json.loads(backend.requests[1].constraint.schema_json)["properties"]["actions"]["minItems"] == 0
     assert json.loads(backend.requests[0].constraint.schema_json)["properties"]["actions"]["minItems"] == 1
-    from nlap_local.policy.transcript import captions
+    from nlap_local.eval.transcript import captions
 
     # the GIF's captions: the start, the one action (its round), and the round that ran nothing
     lines = captions(run)
@@ -197,7 +205,7 @@ def test_ids_stay_the_same_across_rounds_even_when_an_object_hides_or_appears() 
     now = described([obj(2, 11), obj(3, 31), obj(4, 60)], {2: 20, 3: 40, 4: 50})
     stable = stable_ids(first, now)
     assert [(o.id, o.position.x) for o in stable.environment.objects] == [(2, 11), (4, 31), (5, 60)]
-    assert stable.id_to_body == {2: 20, 4: 40, 5: 50} and stable.prompt_images == first.prompt_images
+    assert stable.id_to_segm == {2: 20, 4: 40, 5: 50} and stable.prompt_images == first.prompt_images
     assert stable.id_to_key[5] == "key50" and stable.id_to_key[4] == "key40"
 
 
@@ -276,3 +284,29 @@ def test_a_round_keeps_the_table_it_was_written_from() -> None:
     after = scene_object(run.rounds[1].description, moved).position
     assert before != after and replace(run.rounds[1].description, environment=run.rounds[0].description.environment) \
         .prompt_images == run.rounds[0].description.prompt_images
+
+
+# ------------------------------------------------------------------------------------ moved, as the text shows it
+
+
+def table_of(*objects: ObjectDescription) -> EpisodeDescription:
+    return EpisodeDescription("", (), ImageDescription("environment", "scene", objects))
+
+
+def block(object_id: int, x: int, y: int, width: int = 80, height: int = 60) -> ObjectDescription:
+    return ObjectDescription(object_id, "block", "red", Point(x, y), Extent(width, height))
+
+
+def test_a_neighbour_partly_hidden_by_what_was_put_down_did_not_move() -> None:
+    before = table_of(block(1, 500, 500), block(2, 900, 500))
+    # object 1 put down in front of object 2: 2's visible box shrinks and its centroid shifts inside its old box
+    after = table_of(block(1, 880, 450), block(2, 925, 510, width=40))
+    assert moved_ids(before, after, target=1) == [1]
+
+
+def test_an_object_moved_far_away_counts_though_it_looks_smaller() -> None:
+    before = table_of(block(1, 500, 500), block(2, 900, 500))
+    after = table_of(block(1, 500, 500), block(2, 1900, 90, width=60, height=44))  # farther from the camera
+    assert moved_ids(before, after, target=1) == [2]
+    vanished = table_of(block(1, 500, 500))
+    assert moved_ids(before, vanished, target=1) == [2]

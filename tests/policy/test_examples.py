@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from nlap_local.policy.examples import path_of, stale
+from nlap_local.eval.examples import path_of, stale
 from nlap_local.policy.prompts import example_tasks, load_example
 from nlap_local.tasks import TASK_IDS
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from nlap_local.policy.pick_probe import ProbeTally, main, probe_episode
+from nlap_local.benchmarks.pick_probe import ProbeTally, main, probe_episode
 from nlap_local.tasks import TASK_IDS, get_task
 
 HOLLOW = ("ring", "letter G", "letter V", "letter E", "L-shaped block")  # centroids in a hole or a gap

@@ -12,11 +12,11 @@ from jsonschema import Draft202012Validator
 
 from nlap_local.backends.scripted import ScriptedBackend
 from nlap_local.core.errors import ConfigError, NlapError
-from nlap_local.policy.ceiling import run_row
+from nlap_local.eval.ceiling import run_row
+from nlap_local.policy.nlap import Planner, PlannerConfig, format_output
 from nlap_local.policy.parse import ParsedPlan, PlannedAction, SpacePoint
 from nlap_local.policy.partial_json import read_partial
 from nlap_local.policy.plan_rules import PlanRules
-from nlap_local.policy.planner import Planner, PlannerConfig, format_output
 from nlap_local.policy.prompts import load_condition, prompt_hash
 from nlap_local.policy.vote import plan_key, vote
 from nlap_local.tasks import TASK_IDS, get_task
@@ -29,7 +29,7 @@ MODES = ("zero_shot+anchored", "zero_shot+anchored-point", "zero_shot+matching",
 
 def rules_for(task: str, anchor: str = "id", matching: str = "none", reasoning: str = "field") -> PlanRules:
     description, budget = load_fixture(task)
-    return PlanRules.for_episode(description, get_task(task), budget, anchor=anchor,
+    return PlanRules.for_episode(description, get_task(task).facts, budget, anchor=anchor,
                                  matching=matching, reasoning=reasoning)
 
 
@@ -123,10 +123,10 @@ def test_scene_pictures_map_each_of_their_objects_and_their_positions_become_des
 
 
 def test_the_paper_conditions_are_untouched_and_our_modes_are_labelled() -> None:
-    description, budget = load_fixture("visual_manipulation")
-    paper = Planner(ScriptedBackend(["x"]), PlannerConfig("cot")).render(description, "visual_manipulation", budget)
+    description, _budget = load_fixture("visual_manipulation")
+    paper = Planner(ScriptedBackend(["x"]), PlannerConfig("cot")).render(description, get_task("visual_manipulation").facts)
     ours = Planner(ScriptedBackend(["x"]), PlannerConfig("cot+anchored+matching")).render(
-        description, "visual_manipulation", budget)
+        description, get_task("visual_manipulation").facts)
     assert paper.constraint.staging is None and ours.constraint.staging is not None
     assert "matching" not in paper.system and "not free numbers" not in paper.system
     assert "matching table" in ours.system and "not free numbers" in ours.system
@@ -196,19 +196,19 @@ def seeded_replies(texts: dict[int, str]) -> Any:
 
 
 def test_self_consistency_samples_n_seeded_answers_and_votes() -> None:
-    description, budget = load_fixture("visual_manipulation")
+    description, _budget = load_fixture("visual_manipulation")
     rules = rules_for("visual_manipulation", anchor="none")
     a = answer(rules, [pnp(3, (1000, 300), (500, 300))])
     b = answer(rules, [pnp(4, (1000, 300), (500, 300))])
     backend = ScriptedBackend(seeded_replies({0: a, 1: b, 2: b}))
-    result = Planner(backend, PlannerConfig("cot+sc3")).plan(description, "visual_manipulation", budget)
+    result = Planner(backend, PlannerConfig("cot+sc3")).plan(description, get_task("visual_manipulation").facts)
     seeds = [r.sampling.seed for r in backend.requests]
     assert seeds == [0, 1, 2] and all(r.sampling.temperature == 0.7 for r in backend.requests)
     assert result.vote is not None and (result.vote.winner, result.vote.votes) == (1, 2)
     assert result.plan.actions[0].target_object_id == 4
     assert result.completion.completion_tokens == sum(len(t.split()) for t in (a, b, b))
     one = ScriptedBackend([a])
-    single = Planner(one, PlannerConfig("cot+sc1")).plan(description, "visual_manipulation", budget)
+    single = Planner(one, PlannerConfig("cot+sc1")).plan(description, get_task("visual_manipulation").facts)
     assert one.requests[0].sampling.temperature == 0.0 and single.vote is None  # N = 1 is the greedy request
 
 
@@ -226,7 +226,7 @@ def test_perfect_text_loses_nothing_in_any_mode(task: str) -> None:
 
 
 def test_the_perfect_text_in_a_mode_carries_the_true_table() -> None:
-    from nlap_local.policy.rollout import run_episode
+    from nlap_local.eval.rollout import run_episode
 
     run = run_episode("pick_in_order_then_restore", None, 0, None, PlannerConfig("zero_shot+anchored+matching"),
                       perfect="described")

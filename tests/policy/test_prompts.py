@@ -11,9 +11,8 @@ import pytest
 
 from nlap_local.backends.scripted import ScriptedBackend
 from nlap_local.core.errors import ConfigError, UnknownNameError
-from nlap_local.policy.planner import Planner, PlannerConfig
+from nlap_local.policy.nlap import Planner, PlannerConfig
 from nlap_local.policy.prompts import (
-    PAPER_EXAMPLES,
     condition_names,
     example_for,
     example_tasks,
@@ -22,7 +21,7 @@ from nlap_local.policy.prompts import (
     load_template,
     prompts_dir,
 )
-from nlap_local.tasks import TASK_IDS
+from nlap_local.tasks import TASK_IDS, get_task
 from tests.policy.helpers import load_fixture
 
 CONDITIONS = ("cot", "no_cot", "zero_shot")
@@ -41,14 +40,14 @@ def test_the_three_conditions_exist() -> None:
 @pytest.mark.parametrize("task", TASK_IDS)
 def test_every_condition_renders_every_task(task: str, condition: str, mode: str) -> None:
     description, budget = load_fixture(task)
-    prompt = planner(condition, reasoning_mode=mode).render(description, task, budget)
+    prompt = planner(condition, reasoning_mode=mode).render(description, get_task(task).facts)
     text = prompt.system + prompt.user
     assert "{{" not in text and "{%" not in text and "Undefined" not in text
     assert prompt.user.rstrip().endswith("OUTPUT:")
     assert description.to_text() in prompt.user
     assert ("EXAMPLE" in prompt.user) == (condition != "zero_shot")
     if condition != "zero_shot":
-        assert prompt.example_task == PAPER_EXAMPLES.get(task, task)
+        assert prompt.example_task == get_task(task).facts.example_task
     schema = prompt.constraint.schema
     items = schema["properties"]["actions"]["items"]["properties"]
     assert items["target_object_id"]["enum"] == list(description.scene_ids)
@@ -56,8 +55,8 @@ def test_every_condition_renders_every_task(task: str, condition: str, mode: str
 
 
 def example_outputs(condition: str, mode: str = "field") -> str:
-    description, budget = load_fixture("visual_manipulation")
-    user = planner(condition, reasoning_mode=mode).render(description, "visual_manipulation", budget).user
+    description, _budget = load_fixture("visual_manipulation")
+    user = planner(condition, reasoning_mode=mode).render(description, get_task("visual_manipulation").facts).user
     return user.split("OUTPUT:\n", 1)[1].split("\n\nINPUT", 1)[0]
 
 
@@ -73,11 +72,11 @@ def test_cot_example_carries_its_hand_written_reasoning_and_no_cot_none() -> Non
 
 
 def test_no_cot_still_asks_for_reasoning_first() -> None:
-    description, budget = load_fixture("rotate")
-    prompt = planner("no_cot").render(description, "rotate", budget)
+    description, _budget = load_fixture("rotate")
+    prompt = planner("no_cot").render(description, get_task("rotate").facts)
     assert prompt.constraint.schema["required"][0] == "reasoning"
     assert "reasoning" in prompt.system and "first" in prompt.system
-    prefix = planner("no_cot", reasoning_mode="prefix").render(description, "rotate", budget)
+    prefix = planner("no_cot", reasoning_mode="prefix").render(description, get_task("rotate").facts)
     assert prefix.constraint.reasoning is not None
 
 
@@ -89,14 +88,15 @@ def test_every_task_has_an_example_with_reasoning() -> None:
 
 
 def test_example_choice_follows_the_paper_and_can_be_overridden() -> None:
-    assert example_for("follow_motion") == "rearrange_then_restore"
-    assert example_for("sweep_without_touching") == "sweep_without_exceeding"
-    assert example_for("same_texture") == "same_shape"
-    assert example_for("rotate") == "rotate"
-    assert example_for("follow_motion", "same_task") == "follow_motion"
-    assert example_for("rotate", "task01") == "visual_manipulation"
-    description, budget = load_fixture("follow_motion")
-    own = planner("cot", example="same_task").render(description, "follow_motion", budget)
+    facts = {t: get_task(t).facts for t in ("follow_motion", "sweep_without_touching", "same_texture", "rotate")}
+    assert example_for(facts["follow_motion"]) == "rearrange_then_restore"
+    assert example_for(facts["sweep_without_touching"]) == "sweep_without_exceeding"
+    assert example_for(facts["same_texture"]) == "same_shape"
+    assert example_for(facts["rotate"]) == "rotate"
+    assert example_for(facts["follow_motion"], "same_task") == "follow_motion"
+    assert example_for(facts["rotate"], "visual_manipulation") == "visual_manipulation"  # ids: the CLI canonicalizes
+    description, _budget = load_fixture("follow_motion")
+    own = planner("cot", example="same_task").render(description, get_task("follow_motion").facts)
     assert own.example_task == "follow_motion"
 
 

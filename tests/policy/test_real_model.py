@@ -12,7 +12,7 @@ import pytest
 
 from nlap_local.backends.catalog import DEFAULT_MODEL, ModelEntry
 from nlap_local.backends.protocol import Sampling
-from nlap_local.policy.planner import PlannerConfig
+from nlap_local.policy.nlap import PlannerConfig
 
 pytestmark = [pytest.mark.slow]
 
@@ -88,7 +88,7 @@ def smollm2_transformers(default_model: ModelEntry) -> Iterator[Any]:
 
 
 def run_pinned_episode(backend: Any, **options: Any) -> Any:
-    from nlap_local.policy.rollout import run_episode
+    from nlap_local.eval.rollout import run_episode
 
     return run_episode(*EPISODE, backend, CONFIG, **options)
 
@@ -107,7 +107,7 @@ def assert_pinned(run: Any, backend: str) -> None:
 
 
 def test_smollm2_plans_and_executes_one_episode(smollm2: Any, tmp_path: Path) -> None:
-    from nlap_local.policy.transcript import save_run
+    from nlap_local.eval.transcript import save_run
 
     run = run_pinned_episode(smollm2, frames=True)
     assert_pinned(run, "llama_cpp")

@@ -12,10 +12,10 @@ from typing import Any
 
 import pytest
 
-from nlap_local.perception.golden import GOLDEN_SEEDS as DESCRIPTION_SEEDS
-from nlap_local.perception.golden import golden_name, golden_text
+from nlap_local.eval.describe import GOLDEN_SEEDS as DESCRIPTION_SEEDS
+from nlap_local.eval.describe import golden_name, golden_text
+from nlap_local.eval.examples import first_solved, stale, write
 from nlap_local.policy.cap.planner import load_cap_example
-from nlap_local.policy.examples import first_solved, stale, write
 from nlap_local.policy.prompts import load_example
 from nlap_local.tasks import TASKS, get_task, tasks_at
 from nlap_local.tasks.check import check_task

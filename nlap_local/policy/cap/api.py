@@ -7,12 +7,14 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from nlap_local.env.actions import PICK_AND_PLACE, SWEEP
 from nlap_local.perception.description import (
     SPACE_HEIGHT,
     SPACE_WIDTH,
     EpisodeDescription,
     ObjectDescription,
 )
+from nlap_local.perception.space import plan_rotation, round_point
 from nlap_local.policy.cap.sandbox import Api, ApiCall, ObjectView
 from nlap_local.sim.vocab import SHAPES
 
@@ -21,7 +23,7 @@ FIELDS = ("id", "shape", "texture", "center", "width", "height", "rotation")
 VALUES = ("prompt", "images", "scene")
 ACTIONS = ("pick_place", "sweep")
 HELPERS = ("find", "match", "nearest", "distance", "midpoint", "offset")
-ACTION_TYPES = {"pick_place": "pick_and_place", "sweep": "sweep"}  # API call -> the plan's action_type
+ACTION_TYPES = {"pick_place": PICK_AND_PLACE, "sweep": SWEEP}  # API call -> the plan's action_type
 MAX_ROTATION = 360  # |rotation| a program may pass, in degrees; written as the same turn in (-180, 180]
 TIE = 8  # LLM units (a front-image pixel): objects this little farther than the nearest count as equally near
 NO_TARGET = -1  # the id an action gets when the scene lists no object at all (no scene id is negative)
@@ -229,12 +231,8 @@ _SIGNATURES = {name: inspect.signature(FUNCTIONS[name]) for name in ACTIONS}
 
 
 def _space(point: tuple[float, float]) -> dict[str, int]:
-    return {"x": round(point[0]), "y": round(point[1])}
-
-
-def _plan_rotation(turn: float) -> int:
-    value = round(turn) % 360
-    return value - 360 if value > 180 else value
+    x, y = round_point(*point)
+    return {"x": x, "y": y}
 
 
 def _fixed(shape: str) -> bool:
@@ -280,7 +278,7 @@ def actions_from_calls(calls: Sequence[ApiCall], description: EpisodeDescription
         kind = ACTION_TYPES[call.name]
         target = state.target((start["x"], start["y"]))
         state.move(target, (start["x"], start["y"]), (end["x"], end["y"]), put_down=kind == "pick_and_place")
-        out.append({"action_type": kind, "target_object_id": target, "rotation": _plan_rotation(turn),
+        out.append({"action_type": kind, "target_object_id": target, "rotation": plan_rotation(turn),
                     "from": start, "to": end})
     return tuple(out)
 

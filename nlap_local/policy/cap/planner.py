@@ -11,18 +11,20 @@ from typing import TYPE_CHECKING, Any
 from nlap_local.backends.constraint import OutputConstraint
 from nlap_local.core.errors import ConfigError
 from nlap_local.core.hashing import sha256_text
-from nlap_local.policy import coords
+from nlap_local.perception.space import reachable_box
 from nlap_local.policy.cap.api import ACTIONS, API_DOC, HELPERS, VALUES, actions_from_calls, episode_api
 from nlap_local.policy.cap.sandbox import DEFAULT_LIMITS, REJECTED, Api, Limits, ProgramOutcome, run_program
 from nlap_local.policy.execute import PROGRAM_ERROR, PROGRAM_REJECTED
+from nlap_local.policy.nlap import Planner, PlannerConfig, PlanResult, RenderedPrompt, WrittenPlan
 from nlap_local.policy.parse import ParsedPlan, action_from_dict
-from nlap_local.policy.planner import Planner, PlannerConfig, PlanResult, RenderedPrompt
 from nlap_local.policy.prompts import example_for, load_condition, load_example, load_template, prompts_dir
 from nlap_local.policy.schema import MAX_REASONING_STEPS
 
 if TYPE_CHECKING:
     from nlap_local.backends.protocol import Backend, Completion
+    from nlap_local.env.view import TaskFacts
     from nlap_local.perception.description import EpisodeDescription
+    from nlap_local.policy.plan_rules import PlanRules
 
 POLICY = "cap"
 MAX_LINES = 40  # of a program, its comment lines included (the grammar's bound; the examples use at most 28)
@@ -88,7 +90,7 @@ class ProgramPrompt(RenderedPrompt):
 class CapPlanner(Planner):
     """Plans one episode as a program: the same interface as the NLaP Planner (render, requests, finish_all)."""
 
-    def __init__(self, backend: Backend, config: PlannerConfig | None = None) -> None:
+    def __init__(self, backend: Backend | None, config: PlannerConfig | None = None) -> None:
         self.backend = backend
         self.config = config or PlannerConfig(condition="cap-cot")
         self.condition = load_condition(self.config.condition)
@@ -101,19 +103,20 @@ class CapPlanner(Planner):
                               hint="Drop --reasoning-mode; the program's reasoning is its leading comments.")
         self.mode = POLICY
 
-    def rules(self, description: EpisodeDescription, task: str, step_budget: int, min_actions: int = 1,
+    def rules(self, description: EpisodeDescription, facts: TaskFacts, step_budget: int, min_actions: int = 1,
               history: Sequence[Any] = ()) -> None:
         """No plan rules: the grammar and the sandbox decide what a program may do."""
         return None
 
-    def render(self, description: EpisodeDescription, task: str, step_budget: int) -> ProgramPrompt:
+    def render(self, description: EpisodeDescription, facts: TaskFacts) -> ProgramPrompt:
         """The system message (with the API's reference), the user message and the program grammar."""
-        x0, y0, x1, y1 = coords.reachable_box()
+        step_budget = facts.step_budget
+        x0, y0, x1, y1 = reachable_box()
         system = load_template(self.condition.system_template).render(
             {"api_doc": API_DOC, "reach": {"x_min": x0, "y_min": y0, "x_max": x1, "y_max": y1}})
         example_task, example_block = None, None
         if self.condition.example != "none":
-            example_task = example_for(task, self.config.example)
+            example_task = example_for(facts, self.config.example)
             example = load_cap_example(example_task)
             example_block = {"description": example.description,
                              "output": example.output(self.condition.example == "with_reasoning")}
@@ -132,6 +135,12 @@ class CapPlanner(Planner):
         outcome = run_program(source, prompt.api, prompt.limits)
         plan = plan_from_outcome(outcome, source, prompt.description, cut=completion.finish_reason == "length")
         return PlanResult(prompt, completion, plan, program=program_record(outcome))
+
+    def write(self, plan: WrittenPlan, rules: PlanRules | None) -> str:
+        """`plan` as a program would do it: one literal call per action, after its reasoning as comments."""
+        from nlap_local.policy.cap.api import oracle_program
+
+        return program_text(oracle_program(plan.actions), plan.reasoning)
 
     def constraint_record(self, prompt: RenderedPrompt) -> dict[str, Any]:
         """Whether the program grammar was enforced while decoding: only llguidance can (a server gets none)."""

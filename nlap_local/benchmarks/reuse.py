@@ -47,23 +47,23 @@ def sweep_prompts(config: SweepConfig, model: str, tokenize: Callable[[Any], lis
                   progress: Callable[[str], None] | None = None) -> list[list[int]]:
     """The prompt tokens of every model episode of `config`, in `order` (default: the run order)."""
     from nlap_local.backends.protocol import GenerationRequest
+    from nlap_local.eval.benches import get_bench
     from nlap_local.eval.decoding import merge
     from nlap_local.perception import describe
-    from nlap_local.policy.planner import PlannerConfig
-    from nlap_local.policy.planners import make_planner
-    from nlap_local.tasks import get_task
+    from nlap_local.policy.nlap import PlannerConfig
+    from nlap_local.policy.policies import make_policy
 
     chosen = [c for c in order(replace(config, models=(model,))) if c.model == model]
     out = []
     for i, cell in enumerate(chosen):
         if progress and i % 20 == 0:
             progress(f"bench reuse: prompt {i + 1}/{len(chosen)}")
-        task = get_task(cell.task)
-        spec = task.sample(cell.seed, cell.level)
-        with task.build(spec) as episode:
-            description = describe(episode, cell.describer)
-        planner = make_planner(_NoBackend(), PlannerConfig(cell.condition, sampling=merge(model, config.decoding)))
-        prompt = planner.render(description, task.id, spec.step_budget)
+        with get_bench(cell.bench).open(cell.task, cell.level, cell.seed) as episode:
+            description = describe(episode.view, cell.describer, privileged=episode.privileged)
+            facts = episode.view.facts
+        planner = make_policy(PlannerConfig(cell.condition, sampling=merge(model, config.decoding)),
+                              _NoBackend()).planner
+        prompt = planner.render(description, facts)
         out.append(tokenize(GenerationRequest(prompt.messages(), prompt.constraint, planner.config.sampling)))
     return out
 
@@ -72,9 +72,10 @@ def condition_major(config: SweepConfig) -> list[Cell]:
     """The earlier run order (per model: condition, task, level, describer, seed), for comparison."""
     from nlap_local.eval.sweep import task_levels
 
-    return [Cell(task, level, seed, model, condition, describer)
+    return [Cell(task, level, seed, model, condition, describer, bench)
             for model in config.models for condition in config.conditions for describer in config.describers
-            for task in config.tasks for level in task_levels(task, config.levels) for seed in config.seeds]
+            for bench in config.benches for task in config.tasks for level in task_levels(task, config.levels, bench)
+            for seed in config.seeds]
 
 
 class _NoBackend:

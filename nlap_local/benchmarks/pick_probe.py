@@ -33,12 +33,14 @@ def probe_episode(task_id: str, level: str, seed: int, heights: Sequence[str], t
     from nlap_local.perception.space import centroid_height, space_to_table
     from nlap_local.sim.effectors import probe
     from nlap_local.tasks import get_task
+    from nlap_local.tasks.views import open_episode
 
     task = get_task(task_id)
     with task.build(task.sample(seed, level)) as episode:
-        description = describe(episode)
+        opened = open_episode(task, episode)
+        description = describe(opened.view, privileged=opened.privileged)
         for obj in description.environment.objects:
-            body = description.id_to_body.get(obj.id)
+            body = description.id_to_segm.get(obj.id)
             if body is None or obj.position is None or episode.world.object(body).fixed:
                 continue
             sim_obj = episode.world.object(body)
@@ -56,7 +58,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     """Print, per mapping height, how many free objects a probe at the described centre picks."""
     from nlap_local.tasks import TASK_IDS, get_task
 
-    parser = argparse.ArgumentParser(prog="python -m nlap_local.policy.pick_probe", description=(
+    parser = argparse.ArgumentParser(prog="python -m nlap_local.benchmarks.pick_probe", description=(
         "Probe every free object of every task's episodes at its described centre, mapped onto planes "
         "of several heights, and count how often the suction probe lands on that object."))
     parser.add_argument("--seeds", type=int, default=6, help="episodes per task (seeds FIRST .. FIRST+N-1)")

@@ -13,8 +13,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from nlap_local.policy import fuzz
-from nlap_local.policy.execute import NO_VALID_PLAN, OUT_OF_BOUNDS, REASONS, execute, to_action
+from nlap_local.benchmarks import fuzz
+from nlap_local.eval.audit import actuator
+from nlap_local.eval.benches import get_bench
+from nlap_local.policy.execute import NO_VALID_PLAN, OUT_OF_BOUNDS, REASONS, Actuator, to_action
 from nlap_local.policy.parse import MAX_DEPTH, ParsedPlan, PlannedAction, SpacePoint, parse_plan
 
 CLASSIFIED = {*REASONS, "success"}
@@ -69,15 +71,15 @@ def test_a_huge_coordinate_executes_as_out_of_bounds(episodes: list[fuzz.FuzzEpi
     ep = episodes[0]
     target = ep.scene_ids[0]
     plan = parse_plan(plan_text(action(target_object_id=target, **{"from": {"x": 1e300, "y": 5}})), None)
-    with ep.task.build(ep.spec) as built:
-        outcome = execute(built, plan, ep.description.id_to_body)
+    with get_bench("kit").open(ep.task, ep.level, ep.seed) as built:
+        outcome = actuator(built).execute(plan, ep.description.id_to_segm)
     assert outcome.reason == OUT_OF_BOUNDS
     start = outcome.steps[0].action.start
     assert math.isfinite(start.x) and math.isfinite(start.y)
 
 
 def test_invalid_plan_needs_no_episode() -> None:
-    outcome = execute(None, ParsedPlan((), (), "x"), {})  # type: ignore[arg-type]
+    outcome = Actuator(None).execute(ParsedPlan((), (), "x"), {})  # type: ignore[arg-type]
     assert outcome.reason == NO_VALID_PLAN
 
 
@@ -152,5 +154,5 @@ def test_bench_fuzz_cli() -> None:
 
 
 def test_importing_the_fuzz_module_does_not_import_pybullet() -> None:
-    code = "import sys, nlap_local.policy.fuzz; sys.exit('pybullet' in sys.modules)"
+    code = "import sys, nlap_local.benchmarks.fuzz; sys.exit('pybullet' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from nlap_local.perception.golden import GOLDEN_SEEDS, golden_cases, golden_name, golden_text, regenerate
+from nlap_local.eval.describe import GOLDEN_SEEDS, golden_cases, golden_name, golden_text, regenerate
 from nlap_local.tasks import TASK_IDS
 
 FOLDER = Path(__file__).resolve().parents[2] / "fixtures" / "descriptions"

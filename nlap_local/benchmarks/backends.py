@@ -94,7 +94,7 @@ def measure(model_id: str, backend_name: str, tokens: int, repeats: int) -> dict
 
 
 def main(argv: list[str] | None = None) -> None:
-    """`python -m nlap_local.backends.bench --model ID --backend NAME`: one JSON line on stdout."""
+    """`python -m nlap_local.benchmarks.backends --model ID --backend NAME`: one JSON line on stdout."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--model", required=True)
     parser.add_argument("--backend", required=True)

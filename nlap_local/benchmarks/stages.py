@@ -27,11 +27,11 @@ def perfect_answers(condition: str, tasks: Sequence[str], seeds: Sequence[int],
                     progress: Callable[[str], None] | None = None) -> Iterator[tuple[str, int, Any, str]]:
     """(task, seed, the episode's plan rules, the perfect answer in them) for each task at its first level:
     the oracle's plan on the described centres, written as the perfect-text baseline writes it."""
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.eval.perfect import perfect_plan
     from nlap_local.perception import describe
-    from nlap_local.policy.perfect import described_plan, oracle_plan, perfect_text
-    from nlap_local.policy.planner import PlannerConfig, episode_rules, reasoning_mode
+    from nlap_local.policy.nlap import Planner, PlannerConfig
     from nlap_local.policy.prompts import load_condition
-    from nlap_local.tasks import get_task
 
     chosen = load_condition(condition)
     if chosen.anchor == "none" and chosen.matching == "none":
@@ -40,18 +40,20 @@ def perfect_answers(condition: str, tasks: Sequence[str], seeds: Sequence[int],
     if chosen.loop != "open" or chosen.policy != "nlap":
         raise ConfigError(f"Condition '{condition}' is not a one-shot NLaP plan; the stage bench times those.",
                           hint="Drop +closed or the cap- prefix.")
-    mode = reasoning_mode(PlannerConfig(condition))
+    writer = Planner(None, PlannerConfig(condition))
+    kit = get_bench("kit")
     for task_id in tasks:
-        task = get_task(task_id)
         for seed in seeds:
             if progress:
                 progress(f"bench stages: {task_id} seed {seed}")
-            spec = task.sample(seed, task.levels[0])
-            with task.build(spec) as episode:
-                description = describe(episode)
-                plan = described_plan(oracle_plan(task, spec, description), description)
-            rules = episode_rules(chosen, mode, description, task_id, spec.step_budget)
-            yield task_id, seed, rules, perfect_text(plan, mode, rules, description)
+            with kit.open(task_id, kit.levels(task_id)[0], seed) as episode:
+                view, privileged = episode.view, episode.privileged
+                assert privileged is not None  # the kit's own bench always has it
+                description = describe(view, privileged=privileged)
+                plan, _ = perfect_plan(privileged, description, view.facts.primitive, "described")
+            rules = writer.rules(description, view.facts, view.facts.step_budget)
+            assert rules is not None  # the condition uses a staged mode (checked above)
+            yield task_id, seed, rules, writer.write(plan, rules)
 
 
 def answer_cost(llg: Any, tokenizer: Any, task: str, seed: int, rules: Any, text: str) -> AnswerCost:

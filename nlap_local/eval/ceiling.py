@@ -10,7 +10,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from nlap_local.policy.planner import PlannerConfig
+from nlap_local.eval.perfect import PLANS
+from nlap_local.policy.nlap import PlannerConfig
 
 CEILING = 0.97
 
@@ -38,14 +39,14 @@ class CeilingRow:
 
 
 def run_row(task: str, level: str, seeds: Sequence[int], config: PlannerConfig | None = None,
-            perfect: str = "oracle") -> CeilingRow:
-    """The perfect-text path (render -> scripted "LLM" -> parse -> map -> execute) over `seeds`."""
-    from nlap_local.policy.rollout import run_episode
+            perfect: str = "oracle", describer: str = "ground_truth", bench: str = "kit") -> CeilingRow:
+    """The perfect-text path (describe -> render -> scripted "LLM" -> parse -> map -> execute) over `seeds`."""
+    from nlap_local.eval.rollout import run_episode
 
     row = CeilingRow(task, level)
     for seed in seeds:
         run = run_episode(task, level, seed, None, config or PlannerConfig(condition="zero_shot"),
-                          perfect=perfect)
+                          perfect=perfect, describer=describer, bench=bench)
         row.episodes += 1
         row.oracle_successes += bool(run.oracle_success)
         invalid = run.result.completion.validation_error
@@ -62,26 +63,31 @@ def run_row(task: str, level: str, seeds: Sequence[int], config: PlannerConfig |
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Print the ceiling table (or one JSON document with --json)."""
-    from nlap_local.tasks import TASK_IDS, canonical, tasks_at
+    from nlap_local.eval.benches import BENCHES, get_bench
 
-    parser = argparse.ArgumentParser(prog="python -m nlap_local.policy.ceiling", description=(
+    parser = argparse.ArgumentParser(prog="python -m nlap_local.eval.ceiling", description=(
         "The perfect-text ceiling table: the oracle's plan written as model JSON, run through the planner."))
     parser.add_argument("--tasks", default="all")
     parser.add_argument("--levels", default="L1")
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--condition", default="zero_shot")
-    parser.add_argument("--plan", choices=("oracle", "described"), default="oracle",
+    parser.add_argument("--plan", choices=PLANS, default="oracle",
                         help="oracle: the oracle's points; described: picks and places at described centres")
+    parser.add_argument("--describer", default="ground_truth",
+                        help="the describer (a name, or a label with options: noisy:p_shape=0.2)")
+    parser.add_argument("--bench", choices=list(BENCHES), default="kit", help="the episode source")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    tasks = list(TASK_IDS) if args.tasks == "all" else [canonical(t) for t in args.tasks.split(",")]
+    bench = get_bench(args.bench)
+    tasks = list(bench.task_ids()) if args.tasks == "all" else [bench.canonical(t) for t in args.tasks.split(",")]
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     rows = []
     for level in args.levels.split(","):
         for task in tasks:
-            if task in tasks_at(level):
-                rows.append(run_row(task, level, seeds, PlannerConfig(condition=args.condition), args.plan))
+            if level in bench.levels(task):
+                rows.append(run_row(task, level, seeds, PlannerConfig(condition=args.condition), args.plan,
+                                    args.describer, args.bench))
                 print(f"{task} {level}: {rows[-1].successes}/{rows[-1].episodes}", file=sys.stderr, flush=True)
     if args.json:
         json.dump({"seeds": [seeds[0], seeds[-1]], "rows": [r.to_dict() for r in rows]}, sys.stdout, indent=2)

@@ -20,24 +20,22 @@ SEED_TRIES = 20
 
 def generate(task_id: str, seed: int, level: str | None = None) -> dict[str, Any] | None:
     """The example record for one seed, or None when the oracle does not solve that episode."""
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.eval.perfect import described_plan, oracle_plan, solves, truth_table
     from nlap_local.perception import describe
-    from nlap_local.policy.perfect import described_plan, oracle_plan, solves
-    from nlap_local.policy.plan_rules import truth_table
-    from nlap_local.tasks import get_task
 
-    task = get_task(task_id)
-    level = level or task.levels[0]
-    spec = task.sample(seed, level)
-    with task.build(spec) as episode:
-        description = describe(episode)
-    plan = oracle_plan(task, spec, description)
+    kit = get_bench("kit")
+    level = level or kit.levels(task_id)[0]
+    with kit.open(task_id, level, seed) as episode:
+        description = describe(episode.view, privileged=episode.privileged)
+        plan = oracle_plan(episode.privileged, description, episode.view.facts.primitive)  # type: ignore[arg-type]
     if not plan.oracle_success:
         return None
     # Prefer the plan written from the described centres (what the reasoning can point at), if it works.
     described = described_plan(plan, description)
-    source = "described" if solves(task, spec, described.actions, description.id_to_body) else "oracle"
+    source = "described" if solves(kit, task_id, level, seed, described.actions, description.id_to_segm) else "oracle"
     actions = described.actions if source == "described" else plan.actions
-    return {"task": task.id, "level": level, "seed": seed, "describer": "ground_truth", "plan_source": source,
+    return {"task": task_id, "level": level, "seed": seed, "describer": "ground_truth", "plan_source": source,
             "description": description.to_text(), "actions": list(actions),
             "matching": truth_table(description)}  # for our matching mode: which scene object each picture shows
 
@@ -78,14 +76,16 @@ def stale(task_id: str, root: Path | None = None) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    from nlap_local.tasks import TASK_IDS, canonical
+    from nlap_local.eval.benches import get_bench
 
-    parser = argparse.ArgumentParser(prog="python -m nlap_local.policy.examples", description=(
+    kit = get_bench("kit")
+
+    parser = argparse.ArgumentParser(prog="python -m nlap_local.eval.examples", description=(
         "Rewrite prompts/examples/<task>/episode.json from the stored seed; reasoning.txt is left alone."))
     parser.add_argument("tasks", nargs="*", help="task ids (default: all 17)")
     parser.add_argument("--check", action="store_true", help="only report stored examples that are stale")
     args = parser.parse_args(argv)
-    tasks = [canonical(t) for t in args.tasks] or list(TASK_IDS)
+    tasks = [kit.canonical(t) for t in args.tasks] or list(kit.task_ids())
     for task in tasks:
         if args.check:
             print(task, stale(task) or "up to date")

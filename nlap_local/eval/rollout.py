@@ -1,4 +1,4 @@
-"""One episode end to end: sample, build, describe, plan, execute; with a transcript and optional frames."""
+"""One episode end to end: open it from its bench, describe, let the policy plan and act; with a transcript."""
 
 from __future__ import annotations
 
@@ -8,23 +8,15 @@ from collections.abc import Generator, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from nlap_local.policy.execute import Outcome, StepRecord, execute
-from nlap_local.policy.planner import (
-    Planner,
-    PlannerConfig,
-    PlanResult,
-    episode_rules,
-    reasoning_mode,
-)
-from nlap_local.policy.planners import make_planner
-from nlap_local.policy.prompts import load_condition
+from nlap_local.policy.nlap import Planner, PlannerConfig, PlanResult
+from nlap_local.policy.policies import make_policy
 
 if TYPE_CHECKING:
     import numpy as np
 
     from nlap_local.backends.protocol import Backend, Completion, GenerationRequest
-    from nlap_local.policy.closed_loop import Round
-
+    from nlap_local.policy.execute import Outcome
+    from nlap_local.policy.protocol import Round
 
 @dataclass(frozen=True)
 class EpisodeRun:
@@ -60,100 +52,83 @@ class EpisodeRun:
 
 @dataclass(frozen=True)
 class EpisodeCell:
-    """Which episode to run: task, level (None: the task's first), seed and describer."""
+    """Which episode to run: task, level (None: the task's first), seed, describer (a name or a label with
+    options, "noisy:p_shape=0.2") and bench."""
 
     task: str
     level: str | None
     seed: int
     describer: str = "ground_truth"
+    bench: str = "kit"
 
 
-# An episode as a generator: it yields (planner, requests) once (one request, or N for self-consistency),
-# takes their completions (or the backend's exceptions) sent back in order, and returns the EpisodeRun.
-# One driver runs it alone, another runs K requests together.
+# An episode as a generator: its policy's steps (policy.policies.PolicySteps), returning the EpisodeRun.
 Answers = Sequence["Completion | BaseException"]
 EpisodeSteps = Generator[tuple[Planner, tuple["GenerationRequest", ...]], Answers, EpisodeRun]
 
 
 def episode_steps(cell: EpisodeCell, backend: Backend | None, config: PlannerConfig | None = None, *,
                   frames: bool = False, perfect: str = "oracle") -> EpisodeSteps:
-    """Sample, build and describe the episode and render its prompt; yield the request; parse and execute."""
-    from nlap_local.perception import describe
-    from nlap_local.policy.perfect import (
-        described_plan,
-        oracle_plan,
-        perfect_backend,
-        perfect_program_backend,
-        perfect_rounds_backend,
-    )
-    from nlap_local.tasks import get_task
+    """Open and describe the episode, then run the condition's policy on it. `backend` None: the perfect-text
+    baseline, the oracle's plan (`perfect` "oracle") or that plan at the described centres ("described")
+    written as the policy's model would write it. Only ground truth, the baseline and the failure taxonomy
+    are handed the bench's privileged side."""
+    from nlap_local.env.view import TOP_VIEW
+    from nlap_local.eval.audit import actuator
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.eval.sweep import PERFECT
+    from nlap_local.perception import describer_spec
+    from nlap_local.policy.execute import StepRecord
 
-    task = get_task(cell.task)
-    level = cell.level or task.levels[0]
-    spec = task.sample(cell.seed, level)
+    bench = get_bench(cell.bench)
+    level = cell.level or bench.levels(cell.task)[0]
+    config = config or PlannerConfig()
+    describer = describer_spec(cell.describer).make()
     seconds: dict[str, float] = {}
     clock = time.perf_counter()
-    with task.build(spec) as episode:
-        description = describe(episode, cell.describer)
+    with bench.open(cell.task, level, cell.seed) as episode:
+        view, privileged = episode.view, episode.privileged
+        shown = privileged if describer.needs_privileged else None
+
+        def redescribe() -> Any:
+            return describer.describe(view, view.seed, shown)
+
+        description = redescribe()
         seconds["describe"] = time.perf_counter() - clock
         oracle_success = None
-        planner = make_planner(backend, config) if backend is not None else None
-        if planner is None:
-            oracle = oracle_plan(task, spec, description)
-            oracle_success = oracle.oracle_success
-            if perfect == "described":
-                oracle = described_plan(oracle, description)
-            condition = load_condition((config or PlannerConfig()).condition)
-            if condition.policy == "cap":
-                planner = make_planner(perfect_program_backend(oracle), config)
-            elif condition.loop == "closed":
-                planner = Planner(perfect_rounds_backend(oracle, reasoning_mode(config or PlannerConfig()),
-                                                         description), config)
-            else:
-                mode = reasoning_mode(config or PlannerConfig())
-                rules = episode_rules(condition, mode, description, task.id, spec.step_budget)
-                planner = Planner(perfect_backend(oracle, mode, rules, description), config)
-        shots = [_top(episode)] if frames else []
+        policy = make_policy(config, backend)
+        if backend is None:
+            if privileged is None:
+                raise ValueError(f"the perfect-text baseline needs the '{bench.name}' bench's oracle")
+            from nlap_local.eval.perfect import perfect_plan
+
+            plan, oracle_success = perfect_plan(privileged, description, view.facts.primitive, perfect)
+            policy = make_policy(config, policy.perfect_backend(plan, description, view, PERFECT))
+        shots = [view.observe((TOP_VIEW,))[TOP_VIEW].rgb] if frames else []
 
         def shoot(_: StepRecord) -> None:
-            shots.append(_top(episode))
+            shots.append(view.observe((TOP_VIEW,))[TOP_VIEW].rgb)
 
-        if planner.condition.loop == "closed":
-            from nlap_local.policy.closed_loop import closed_loop_steps
-
-            clock = time.perf_counter()
-            result, outcome, rounds = yield from closed_loop_steps(planner, episode, description, task.id,
-                                                                   cell.describer, shoot if frames else None)
-            # "plan": the model's time over all rounds; "execute": the rest (actions, describing, rendering)
-            seconds["plan"] = result.completion.prefill_seconds + result.completion.decode_seconds
-            seconds["execute"] = max(0.0, time.perf_counter() - clock - seconds["plan"])
-            return EpisodeRun(task.id, level, cell.seed, description.to_text(), result, outcome, seconds,
-                              oracle_success, tuple(shots), planner.modes_record(),
-                              planner.constraint_record(rounds[0].result.prompt), rounds)
-        prompt = planner.render(description, task.id, spec.step_budget)
-        clock = time.perf_counter()
-        answers = yield planner, planner.requests(prompt)
-        result = planner.finish_all(prompt, answers, time.perf_counter() - clock)
-        seconds["plan"] = time.perf_counter() - clock
-        clock = time.perf_counter()
-        outcome = execute(episode, result.plan, description.id_to_body, shoot if frames else None)
-        seconds["execute"] = time.perf_counter() - clock
-    return EpisodeRun(task.id, level, cell.seed, description.to_text(), result, outcome, seconds, oracle_success,
-                      tuple(shots), planner.modes_record(), planner.constraint_record(prompt))
+        run = yield from policy.steps(view, description, actuator(episode, shoot if frames else None), redescribe)
+    planner = policy.planner
+    return EpisodeRun(cell.task, level, cell.seed, description.to_text(), run.result, run.outcome,
+                      {**seconds, **run.seconds}, oracle_success, tuple(shots), planner.modes_record(),
+                      planner.constraint_record(run.result.prompt), run.rounds)
 
 
 def run_episode(task_id: str, level: str | None, seed: int, backend: Backend | None,
-                config: PlannerConfig | None = None, *, describer: str = "ground_truth",
+                config: PlannerConfig | None = None, *, describer: str = "ground_truth", bench: str = "kit",
                 frames: bool = False, perfect: str = "oracle") -> EpisodeRun:
     """Run one episode. `backend` None plans with the perfect-text backend: the oracle's plan as JSON
     (`perfect` "oracle"), or that plan rewritten with the described centres (`perfect` "described")."""
-    steps = episode_steps(EpisodeCell(task_id, level, seed, describer), backend, config, frames=frames,
+    steps = episode_steps(EpisodeCell(task_id, level, seed, describer, bench), backend, config, frames=frames,
                           perfect=perfect)
     from nlap_local.backends.protocol import stream_completions
 
     asked: tuple[Planner, tuple[GenerationRequest, ...]] | EpisodeRun = next(steps)
     while not isinstance(asked, EpisodeRun):  # one round, or one per action in a closed loop
         planner, requests = asked
+        assert planner.backend is not None  # a policy is only asked to plan with a backend
         answers: dict[int, Completion | BaseException] = {}
         try:
             answers.update(stream_completions(planner.backend, requests))
@@ -224,7 +199,3 @@ def _advance(steps: EpisodeSteps, answers: Answers) -> tuple[Planner, tuple[Gene
     except StopIteration as done:
         run: EpisodeRun = done.value
         return run
-
-
-def _top(episode: Any) -> Any:
-    return episode.world.render("top").rgb

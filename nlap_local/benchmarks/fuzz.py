@@ -16,12 +16,11 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from nlap_local.policy.planner import Planner, PlannerConfig, RenderedPrompt
+from nlap_local.policy.nlap import Planner, PlannerConfig, RenderedPrompt
 
 if TYPE_CHECKING:
+    from nlap_local.env.view import TaskFacts
     from nlap_local.perception.description import EpisodeDescription
-    from nlap_local.tasks.base import Task
-    from nlap_local.tasks.spec import EpisodeSpec
 
 FUZZ_TASKS = ("visual_manipulation", "sweep_without_exceeding")  # one of each primitive
 KINDS = ("truncated", "wrong_types", "nonfinite", "huge", "unknown_ids", "negative", "many_actions", "nested",
@@ -33,10 +32,12 @@ CRASH = "crash"
 class FuzzEpisode:
     """One sampled and described episode, reused by every case that targets it."""
 
-    task: Task
-    spec: EpisodeSpec
+    task: str
+    level: str
+    seed: int
+    facts: TaskFacts
     description: EpisodeDescription
-    oracle_actions: tuple[dict[str, Any], ...] = ()  # the oracle's plan in LLM space (perfect.py)
+    oracle_actions: tuple[dict[str, Any], ...] = ()  # the oracle's plan in LLM space (eval.perfect)
     prompts: dict[str, RenderedPrompt] = field(default_factory=dict)
 
     @property
@@ -55,17 +56,20 @@ class CaseResult:
 
 def load_episodes(tasks: tuple[str, ...] = FUZZ_TASKS, seed: int = 0) -> list[FuzzEpisode]:
     """Sample, build and describe each task's episode once."""
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.eval.perfect import oracle_plan
     from nlap_local.perception import describe
-    from nlap_local.policy.perfect import oracle_plan
-    from nlap_local.tasks import get_task
 
+    kit = get_bench("kit")
     out = []
     for task_id in tasks:
-        task = get_task(task_id)
-        spec = task.sample(seed, task.levels[0])
-        with task.build(spec) as episode:
-            description = describe(episode, "ground_truth")
-        out.append(FuzzEpisode(task, spec, description, oracle_plan(task, spec, description).actions))
+        level = kit.levels(task_id)[0]
+        with kit.open(task_id, level, seed) as episode:
+            view, privileged = episode.view, episode.privileged
+            assert privileged is not None  # the kit's own bench always has it
+            description = describe(view, privileged=privileged)
+            plan = oracle_plan(privileged, description, view.facts.primitive)
+        out.append(FuzzEpisode(task_id, level, seed, view.facts, description, plan.actions))
     return out
 
 
@@ -75,7 +79,7 @@ def prompt_for(episode: FuzzEpisode, mode: str) -> RenderedPrompt:
 
     if mode not in episode.prompts:  # render never calls the backend; run_case does plan's two halves itself
         planner = Planner(ScriptedBackend([]), PlannerConfig(reasoning_mode=mode))
-        episode.prompts[mode] = planner.render(episode.description, episode.task.id, episode.spec.step_budget)
+        episode.prompts[mode] = planner.render(episode.description, episode.facts)
     return episode.prompts[mode]
 
 
@@ -83,7 +87,9 @@ def run_case(episode: FuzzEpisode, text: str, mode: str = "field", kind: str = "
     """One text as a model's answer, through what `Planner.plan` and `run_episode` do with it: the backend's
     constraint check (every backend validates its completion), parse with the structural schema, then
     execute on a fresh build of the episode when it parsed into a plan."""
-    from nlap_local.policy.execute import execute
+    from nlap_local.eval.audit import actuator
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.policy.execute import Actuator, Outcome
     from nlap_local.policy.parse import parse_plan
 
     prompt = prompt_for(episode, mode)
@@ -95,10 +101,10 @@ def run_case(episode: FuzzEpisode, text: str, mode: str = "field", kind: str = "
     try:
         plan = parse_plan(text, prompt.constraint.reasoning)
         if not plan.valid:
-            outcome = execute(None, plan, episode.description.id_to_body)  # type: ignore[arg-type]
+            outcome: Outcome = Actuator(None).execute(plan, episode.description.id_to_segm)  # type: ignore[arg-type]
             return CaseResult(kind, outcome.reason or "success", False, None, check_crash)
-        with episode.task.build(episode.spec) as built:
-            outcome = execute(built, plan, episode.description.id_to_body)
+        with get_bench("kit").open(episode.task, episode.level, episode.seed) as built:
+            outcome = actuator(built).execute(plan, episode.description.id_to_segm)
         return CaseResult(kind, "success" if outcome.success else str(outcome.reason), True, None, check_crash)
     except Exception as exc:  # the point is to count what escapes
         return CaseResult(kind, CRASH, False, _one_line(exc), check_crash)
@@ -121,7 +127,7 @@ def _action(rng: random.Random, ids: tuple[int, ...], primitive: str) -> dict[st
 def _plan(rng: random.Random, ep: FuzzEpisode, n: int | None = None) -> dict[str, Any]:
     n = rng.randint(1, 4) if n is None else n
     return {"reasoning": ["step one", "step two"],
-            "actions": [_action(rng, ep.scene_ids, ep.spec.primitive) for _ in range(n)]}
+            "actions": [_action(rng, ep.scene_ids, ep.facts.primitive) for _ in range(n)]}
 
 
 WEIRD_VALUES: tuple[Any, ...] = (None, True, False, "12", "", [], {}, [1, 2], {"x": 1}, -0.0, 1.5, "NaN", 10**30,
@@ -233,7 +239,7 @@ def generate(rng: random.Random, ep: FuzzEpisode, kind: str) -> tuple[str, str]:
             rng.shuffle(actions)
             actions = actions[: rng.randint(1, len(actions))]
         elif choice == 3:
-            actions = actions[:1] * (ep.spec.step_budget + 2)
+            actions = actions[:1] * (ep.facts.step_budget + 2)
         text = _dumps({"reasoning": ["copy the oracle"], "actions": actions or list(ep.oracle_actions)})
     elif kind == "prefix_mode":
         body = _dumps({"actions": plan["actions"]})

@@ -19,7 +19,7 @@ from nlap_local.backends.protocol import Completion, GenerationRequest, Message,
 from nlap_local.core.errors import ConfigError
 from nlap_local.core.hashing import sha256_text
 from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH
-from nlap_local.policy import coords
+from nlap_local.perception.space import reachable_box, round_point
 from nlap_local.policy.parse import ParsedPlan, parse_plan
 from nlap_local.policy.plan_rules import PlanRules
 from nlap_local.policy.prompts import (
@@ -36,6 +36,7 @@ from nlap_local.policy.vote import Vote, vote
 
 if TYPE_CHECKING:
     from nlap_local.backends.protocol import Backend
+    from nlap_local.env.view import TaskFacts
     from nlap_local.perception.description import EpisodeDescription
 
 PREFIX_MAX_CHARS = 1200
@@ -43,8 +44,8 @@ PREFIX_MAX_CHARS = 1200
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    """How to prompt. `example` None follows the paper's table (NLAP.md 7); "same_task" or a task id
-    overrides it. `reasoning_mode` None takes the condition's: "field" puts the reasoning as the first JSON
+    """How to prompt. `example` None follows the paper's table (NLAP.md 7, the task's `example_task`);
+    "same_task" or a task id (canonical) overrides it. `reasoning_mode` None takes the condition's: "field" puts the reasoning as the first JSON
     field (one grammar, bounded steps: the default, because a small model then cannot ramble past its
     token budget before the plan), "prefix" lets it write free text, a delimiter, then the JSON."""
 
@@ -94,25 +95,35 @@ class PlanResult:
                 **({"rules": c.validation_error} if c.validation_kind == "rules" else {})}
 
 
-class Planner:
-    """Plans one episode per call: `plan(description, task, step_budget)`."""
+@dataclass(frozen=True)
+class WrittenPlan:
+    """A plan given in LLM space (the oracle's, for the perfect-text baseline), to be written as a model of a
+    policy would write it: its actions, its reasoning, and our matching mode's table where it has one."""
 
-    def __init__(self, backend: Backend, config: PlannerConfig | None = None) -> None:
+    actions: tuple[dict[str, Any], ...]
+    reasoning: tuple[str, ...]
+    table: dict[str, Any] | None = None
+
+
+class Planner:
+    """Plans one episode per call: `plan(description, facts)`."""
+
+    def __init__(self, backend: Backend | None, config: PlannerConfig | None = None) -> None:
         self.backend = backend
         self.config = config or PlannerConfig()
         self.condition: Condition = load_condition(self.config.condition)
         self.mode = reasoning_mode(self.config)
 
-    def rules(self, description: EpisodeDescription, task: str, step_budget: int, min_actions: int = 1,
+    def rules(self, description: EpisodeDescription, facts: TaskFacts, step_budget: int, min_actions: int = 1,
               history: Sequence[Any] = ()) -> PlanRules | None:
         """Our modes' rules for this episode (None: the paper's free coordinates); `history`: a closed loop's
         earlier rounds (policy.closed_loop.Round)."""
-        return episode_rules(self.condition, self.mode, description, task, step_budget, min_actions, history)
+        return episode_rules(self.condition, self.mode, description, facts, step_budget, min_actions, history)
 
-    def constraint(self, description: EpisodeDescription, task: str, step_budget: int, min_actions: int = 1,
-                   history: Sequence[Any] = ()) -> OutputConstraint:
+    def constraint(self, description: EpisodeDescription, facts: TaskFacts, step_budget: int,
+                   min_actions: int = 1, history: Sequence[Any] = ()) -> OutputConstraint:
         """The per-episode constraint: our modes' rules, else the paper's strict schema."""
-        return self._constraint(self.rules(description, task, step_budget, min_actions, history), description,
+        return self._constraint(self.rules(description, facts, step_budget, min_actions, history), description,
                                 step_budget, min_actions)
 
     def _constraint(self, rules: PlanRules | None, description: EpisodeDescription, step_budget: int,
@@ -120,11 +131,12 @@ class Planner:
         return rules.constraint() if rules else make_constraint(
             PlanLimits(description.scene_ids, step_budget, min_actions), self.mode)
 
-    def render(self, description: EpisodeDescription, task: str, step_budget: int) -> RenderedPrompt:
+    def render(self, description: EpisodeDescription, facts: TaskFacts) -> RenderedPrompt:
         """The system and user messages and the per-episode constraint."""
-        rules = self.rules(description, task, step_budget)
+        step_budget = facts.step_budget
+        rules = self.rules(description, facts, step_budget)
         constraint = self._constraint(rules, description, step_budget)
-        example_task, example = self._example(task)
+        example_task, example = self._example(facts)
         system = load_template(self.condition.system_template).render(
             system_values(self.mode, self.condition, rules))
         example_block = None if example is None else {
@@ -139,19 +151,21 @@ class Planner:
         return RenderedPrompt(system, user, constraint, example_task, sha256_text(shared)[:16])
 
     def followup(self, prompt: RenderedPrompt, answer: str, feedback: str, description: EpisodeDescription,
-                 task: str, steps_left: int, rounds: Sequence[Any]) -> RenderedPrompt:
+                 facts: TaskFacts, steps_left: int, rounds: Sequence[Any]) -> RenderedPrompt:
         """The closed loop's next round: the conversation so far, the model's last answer, then `feedback`;
         the constraint of the table as `description` now shows it, for at most `steps_left` actions, where an
         empty plan says the task is done (our modes also allow what the earlier `rounds` showed)."""
         history = (*prompt.history, Message("assistant", answer), Message("user", feedback))
-        constraint = self.constraint(description, task, steps_left, min_actions=0, history=rounds)
+        constraint = self.constraint(description, facts, steps_left, min_actions=0, history=rounds)
         return replace(prompt, constraint=constraint, history=history)
 
-    def plan(self, description: EpisodeDescription, task: str, step_budget: int) -> PlanResult:
+    def plan(self, description: EpisodeDescription, facts: TaskFacts) -> PlanResult:
         """Render, generate under the constraint, and parse (a parse failure is a result, not an error)."""
         from nlap_local.backends.protocol import stream_completions
 
-        prompt = self.render(description, task, step_budget)
+        if self.backend is None:
+            raise ValueError("this planner was made without a backend: it can render prompts, not plan")
+        prompt = self.render(description, facts)
         clock = time.perf_counter()
         answers: dict[int, Completion | BaseException] = dict(stream_completions(self.backend, self.requests(prompt)))
         return self.finish_all(prompt, [answers[i] for i in sorted(answers)], time.perf_counter() - clock)
@@ -200,6 +214,17 @@ class Planner:
         return PlanResult(prompt, completion, parse_plan(completion.text, prompt.constraint.reasoning,
                                                          allow_empty=bool(prompt.history)))
 
+    def write(self, plan: WrittenPlan, rules: PlanRules | None) -> str:
+        """`plan` as this planner's model would write it: in its reasoning mode and, with our modes' `rules`
+        (its episode's, from `rules()`), in their structure, the plan anchored to the positions they allow."""
+        if rules is None:
+            return format_output(plan.actions, plan.reasoning, self.mode)
+        from nlap_local.policy.plan_rules import anchored_plan
+
+        table = plan.table if rules.matching != "none" else None
+        return format_output(anchored_plan(plan.actions, rules, table) if plan.actions else (), plan.reasoning,
+                             self.mode, table=table, matching=rules.matching, point_first=rules.anchor == "point")
+
     def constraint_record(self, prompt: RenderedPrompt) -> dict[str, Any]:
         """How the episode's constraint was enforced: by whom, and whether our modes' rules were applied while
         decoding (llguidance, staged) or only checked afterwards (a server gets the first stage's schema)."""
@@ -219,35 +244,33 @@ class Planner:
         """The result of a request the model's server failed: this episode fails, classified, and a sweep goes
         on (the backend already retried what it could)."""
         error = f"backend {exc.kind}: {exc}"
-        completion = Completion("", "error", 0, 0, 0.0, seconds, backend=self.backend.name,
-                                model=self.backend.model_id, validation_error=error,
-                                validation_kind=f"backend_{exc.kind}")
+        backend, model = (self.backend.name, self.backend.model_id) if self.backend is not None else ("", "")
+        completion = Completion("", "error", 0, 0, 0.0, seconds, backend=backend, model=model,
+                                validation_error=error, validation_kind=f"backend_{exc.kind}")
         return PlanResult(prompt, completion, ParsedPlan((), (), error, backend_failed=True))
 
-    def _example(self, task: str) -> tuple[str | None, Example | None]:
+    def _example(self, facts: TaskFacts) -> tuple[str | None, Example | None]:
         if self.condition.example == "none":
             return None, None
-        chosen = example_for(task, self.config.example)
+        chosen = example_for(facts, self.config.example)
         return chosen, load_example(chosen)
 
 
-def episode_rules(condition: Condition, mode: str, description: EpisodeDescription, task: str,
+def episode_rules(condition: Condition, mode: str, description: EpisodeDescription, facts: TaskFacts,
                   step_budget: int, min_actions: int = 1, history: Sequence[Any] = ()) -> PlanRules | None:
     """The rules of our modes for one episode under `condition` (None: the paper's free coordinates). In a
     closed loop's later round, `history` (its earlier rounds) adds the positions they showed as destinations
     and where their actions put objects as starts."""
     if condition.anchor == "none" and condition.matching == "none":
         return None
-    from nlap_local.tasks import get_task
-
     seen: set[tuple[int, int]] = set()
     put: dict[int, tuple[int, int]] = {}
     for past in history:
         seen |= {(o.position.x, o.position.y) for o in past.description.environment.objects if o.position is not None}
         step = past.step
         if step is not None and step.planned.action_type == "pick_and_place":
-            put[step.planned.target_object_id] = (round(step.planned.end.x), round(step.planned.end.y))
-    return PlanRules.for_episode(description, get_task(task), step_budget, anchor=condition.anchor,
+            put[step.planned.target_object_id] = round_point(step.planned.end.x, step.planned.end.y)
+    return PlanRules.for_episode(description, facts, step_budget, anchor=condition.anchor,
                                  matching=condition.matching, reasoning=mode, prefix_chars=PREFIX_MAX_CHARS,
                                  min_actions=min_actions, seen=tuple(sorted(seen)),
                                  put=tuple((i, x, y) for i, (x, y) in sorted(put.items())))
@@ -273,7 +296,7 @@ def make_constraint(limits: PlanLimits, mode: str) -> OutputConstraint:
 
 def system_values(mode: str, condition: Condition | None = None, rules: PlanRules | None = None) -> dict[str, Any]:
     """The system template's variables (our modes' paragraphs follow `rules`; None: the paper's prompt)."""
-    x0, y0, x1, y1 = coords.reachable_box()
+    x0, y0, x1, y1 = reachable_box()
     point_first = rules is not None and rules.anchor == "point"
     fields = '"action_type", "from" {"x", "y"}, "target_object_id", "rotation" and "to" {"x", "y"}' if point_first \
         else '"action_type", "target_object_id", "rotation", "from" {"x", "y"} and "to" {"x", "y"}'

@@ -1,4 +1,4 @@
-"""Describe an episode from (task, level, seed), and the golden description files that pin the text down."""
+"""Describe an episode from (bench, task, level, seed), and the golden description files that pin the text down."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from nlap_local.eval.benches import check_level
 from nlap_local.perception.description import EpisodeDescription
 
 GOLDEN_SEEDS = (0, 1)
@@ -23,29 +24,32 @@ class Described:
 
 
 def describe_seed(task: str, seed: int, level: str | None = None, describer: str = "ground_truth", *,
-                  noise_seed: int | None = None, **options: object) -> Described:
-    """Sample, build and describe one episode; `level` None is the task's first level.
+                  noise_seed: int | None = None, bench: str = "kit",
+                  options: dict[str, object] | None = None) -> Described:
+    """Open and describe one episode of `bench`; `level` None is the task's first level.
 
     Names and options are checked before the simulator starts.
     """
-    from nlap_local.perception import describer as make
-    from nlap_local.tasks import get_task
-    from nlap_local.tasks.pools import check_level
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.perception import describer_spec
 
-    made = make(describer, **options)
-    chosen = get_task(task)
-    level = level.upper() if level else chosen.levels[0]
-    check_level(chosen.id, level, chosen.levels)
-    spec = chosen.sample(seed, level)
-    with chosen.build(spec) as episode:
-        return Described(chosen.id, level, seed, made.describe(episode, seed if noise_seed is None else noise_seed))
+    made = describer_spec(describer, options).make()
+    source = get_bench(bench)
+    task_id = source.canonical(task)
+    level = level.upper() if level else source.levels(task_id)[0]
+    check_level(source, task_id, level)
+    with source.open(task_id, level, seed) as episode:
+        privileged = episode.privileged if made.needs_privileged else None
+        description = made.describe(episode.view, seed if noise_seed is None else noise_seed, privileged)
+    return Described(task_id, level, seed, description)
 
 
 def golden_cases() -> list[tuple[str, str, int]]:
-    """(task, level, seed) of every golden file: two seeds of every task at its first level."""
-    from nlap_local.tasks import TASK_IDS, get_task
+    """(task, level, seed) of every golden file: two seeds of every kit task at its first level."""
+    from nlap_local.eval.benches import get_bench
 
-    return [(t, get_task(t).levels[0], s) for t in TASK_IDS for s in GOLDEN_SEEDS]
+    kit = get_bench("kit")
+    return [(t, kit.levels(t)[0], s) for t in kit.task_ids() for s in GOLDEN_SEEDS]
 
 
 def golden_name(task: str, level: str, seed: int) -> str:
@@ -71,7 +75,7 @@ def regenerate(folder: Path = GOLDEN_DIR) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """`python -m nlap_local.perception.golden [FOLDER]`: regenerate the golden descriptions."""
+    """`python -m nlap_local.eval.describe [FOLDER]`: regenerate the golden descriptions."""
     args = sys.argv[1:] if argv is None else argv
     written = regenerate(Path(args[0]) if args else GOLDEN_DIR)
     print(f"wrote {len(written)} golden descriptions to {written[0].parent}")

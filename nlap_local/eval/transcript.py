@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from nlap_local.policy.rollout import EpisodeRun
+    from nlap_local.eval.rollout import EpisodeRun
 
 FRAME_MS = 900
 GIF_SCALE = 3

@@ -1,0 +1,77 @@
+"""`nlap describers [check]`: list the registered describers and run the conformance checks on one."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import click
+
+from nlap_local.cli.output import emit_json, emit_table, json_option, option_pairs
+
+
+@click.group("describers", invoke_without_command=True)
+@json_option
+@click.pass_context
+def describers(ctx: click.Context, as_json: bool) -> None:
+    """List the describers with whether they read the benchmark's privileged side, and their options.
+
+    `nlap describers check NAME` runs the conformance checks on a describer.
+    """
+    if ctx.invoked_subcommand is not None:
+        return
+    from nlap_local.perception import DESCRIBERS, describer
+
+    rows: list[dict[str, Any]] = []
+    for name in DESCRIBERS:
+        made = describer(name)
+        doc = (type(made).__doc__ or "").strip().splitlines()[0]
+        rows.append({"describer": name, "privileged": made.needs_privileged,
+                     "options": {f.name: getattr(made, f.name) for f in dataclasses.fields(made)},  # type: ignore[arg-type]
+                     "summary": doc})
+    if as_json:
+        emit_json({"describers": rows})
+        return
+    emit_table("describers", ["describer", "privileged", "options (defaults)", "summary"],
+               [[r["describer"], "yes" if r["privileged"] else "no",
+                 ", ".join(f"{k}={v}" for k, v in r["options"].items()), r["summary"]] for r in rows])
+
+
+@describers.command("check")
+@click.argument("name")
+@click.option("--option", "-o", "pairs", multiple=True, metavar="KEY=VALUE", help="A describer option, repeatable.")
+@click.option("--tasks", "task_names", default="all", show_default=True,
+              help="Comma-separated task ids, numbers or aliases, or 'all'.")
+@click.option("--seeds", type=click.IntRange(1, 1000), default=2, show_default=True,
+              help="Seeds per task (0 .. N-1), at the task's first level.")
+@click.option("--bench", default="kit", show_default=True, help="Episode source (kit: the kit's re-created VIMA-Bench).")
+@json_option
+def check(name: str, pairs: tuple[str, ...], task_names: str, seeds: int, bench: str, as_json: bool) -> None:
+    """Run the conformance checks on a describer (a name or a label such as noisy:p_shape=0.2); exit 1 if any
+    fails.
+
+    Whether it describes from the agent's view alone (or, if it reads the privileged side, refuses a view
+    alone), determinism, that it takes no step, the form of ids, names, positions and sizes, one image per
+    prompt picture with its role, and a scene mapped to segmentation ids the front view shows, with
+    rotations where the task needs them.
+    """
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.perception.check import check_describer
+
+    source = get_bench(bench)
+    chosen = None if task_names.strip().lower() == "all" else [t.strip() for t in task_names.split(",") if t.strip()]
+    report = check_describer(name, source, chosen, range(seeds), option_pairs(pairs, "--option"))
+    if as_json:
+        emit_json({"describer": report.describer, "bench": bench, "ok": report.ok,
+                   "checks": [dataclasses.asdict(r) for r in report.results]})
+    else:
+        rows = []
+        for check_name in dict.fromkeys(r.check for r in report.results):
+            mine = [r for r in report.results if r.check == check_name]
+            bad = [r for r in mine if not r.ok]
+            where = "; ".join(f"{r.task} seed {r.seed}: {r.detail}" for r in bad[:3])
+            rows.append([check_name, f"{len(mine) - len(bad)}/{len(mine)}", "ok" if not bad else "FAIL", where])
+        emit_table(f"describer conformance: {report.describer} on {bench}", ["check", "passed", "", "first failures"],
+                   rows, justify={"passed": "right"})
+    if not report.ok:
+        raise click.exceptions.Exit(1)
