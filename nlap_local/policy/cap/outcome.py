@@ -11,7 +11,22 @@ REJECTED = "program_rejected"
 ERROR = "program_error"
 STATUSES = frozenset({OK, REJECTED, ERROR})
 
+# Rules a program_error outcome names; "runtime" is an ordinary Python error (ZeroDivisionError, IndexError...).
+RUNTIME_RULES = frozenset({
+    "runtime", "unsupported", "attribute", "unknown_name", "api_error", "internal",
+    "limit_statements", "limit_iterations", "limit_actions", "limit_sequence", "limit_int", "limit_depth",
+    "limit_memory", "limit_time",
+})
+
 _MESSAGE_CHARS = 300
+
+
+class Halt(Exception):
+    """Ends a run as a program_error with `rule` (one of RUNTIME_RULES)."""
+
+    def __init__(self, rule: str, message: str) -> None:
+        super().__init__(message)
+        self.rule, self.message = rule, message
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,19 @@ from __future__ import annotations
 
 import time
 
-from nlap_local.policy.cap.interpreter import RUNTIME_RULES, Halt, Interpreter
+from nlap_local.policy.cap.interpreter import Interpreter
 from nlap_local.policy.cap.limits import DEFAULT_LIMITS, Limits
-from nlap_local.policy.cap.outcome import ERROR, OK, REJECTED, STATUSES, ProgramOutcome, clip, safe_str
+from nlap_local.policy.cap.outcome import (
+    ERROR,
+    OK,
+    REJECTED,
+    RUNTIME_RULES,
+    STATUSES,
+    Halt,
+    ProgramOutcome,
+    clip,
+    safe_str,
+)
 from nlap_local.policy.cap.subset import (
     BUILTIN_ARITY,
     BUILTINS,
