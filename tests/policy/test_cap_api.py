@@ -32,10 +32,20 @@ from nlap_local.policy.cap.api import (
     episode_api,
     oracle_program,
 )
-from nlap_local.policy.cap.sandbox import BUILTINS, ERROR, OK, REJECTED, ApiCall, ObjectView, run_program
+from nlap_local.policy.cap.sandbox import (
+    BUILTINS,
+    DEFAULT_LIMITS,
+    ERROR,
+    OK,
+    REJECTED,
+    ApiCall,
+    ObjectView,
+    run_program,
+)
 from nlap_local.policy.examples import path_of
 from nlap_local.policy.prompts import prompts_dir
 from nlap_local.tasks import TASK_IDS
+from tests.policy.test_cap_sandbox import measured_run
 
 # Tasks whose goals are tested all at once: the example program may move the objects in another order.
 ANY_ORDER = frozenset({"same_shape", "same_texture", "rearrange", "twist"})
@@ -318,6 +328,25 @@ def test_a_program_cannot_change_the_scene() -> None:
     assert (rejected.status, rejected.rule) == (REJECTED, "assign_target")
     with pytest.raises(AttributeError):
         api.values["scene"][0].center = [1, 1]
+
+
+def test_an_error_message_describes_a_huge_argument_without_printing_it() -> None:
+    # 9 x 10,000 references to one 10,000-character string: cheap to make, close to a gigabyte as one repr
+    source = 's = "a" * 10000\nx = [s] * 10000\ny = [x] * 9\nfind([y])\n'
+    outcome, peak = measured_run(source, episode_api(scene_of(BLOCK, BOWL)), DEFAULT_LIMITS)
+    assert (outcome.status, outcome.rule, outcome.line) == (ERROR, "api_error", 4)
+    assert "not [a list of 9 items]" in outcome.message
+    assert outcome.seconds < 0.5 and peak < 4_000_000
+
+
+def test_api_results_are_held_to_the_programs_integer_bound() -> None:
+    # offset of integers adds them exactly: doubling a point in a loop gains one bit a turn
+    source = "p = [1, 1]\nfor i in range(1100):\n    p = offset(p, p[0], p[1])\n"
+    outcome = outcome_of(source)
+    assert (outcome.status, outcome.rule, outcome.line) == (ERROR, "limit_int", 3)
+    assert outcome.message == f"an integer over {DEFAULT_LIMITS.max_int_bits} bits"
+    assert max(call.args[0][0].bit_length() for call in outcome.calls) == DEFAULT_LIMITS.max_int_bits
+    assert outcome_of("p = offset([2 ** 255, 0], 2 ** 255 - 1, 0)").ok  # 256 bits, as a program may compute
 
 
 # ------------------------------------------------------------------------------------------- id inference

@@ -338,6 +338,22 @@ def test_an_api_function_returning_foreign_objects_is_caught() -> None:
     assert (outcome.status, outcome.rule) == (ERROR, "internal")
 
 
+@pytest.mark.parametrize(
+    "result", [2 ** 300, [1, [-(2 ** 257)]], {"k": (2 ** 400,)}, ObjectView(x=[2 ** 260])],
+    ids=["int", "nested", "dict", "object_field"],
+)
+def test_an_api_result_is_held_to_the_programs_integer_bound(result: Any) -> None:
+    outcome = run_program("x = 1\ny = grow()", make_api(grow=lambda: result))
+    assert (outcome.status, outcome.rule, outcome.line) == (ERROR, "limit_int", 2)
+    assert outcome.message == f"an integer over {DEFAULT_LIMITS.max_int_bits} bits"
+    assert [call.name for call in outcome.calls] == ["grow"]  # the call happened; its result is refused
+
+
+def test_an_api_result_within_the_integer_bound_comes_back() -> None:
+    edge = [2 ** 256 - 1, -(2 ** 256 - 1), True, 1e308, math.inf]
+    assert emitted(run_program("emit(grow())", make_api(grow=lambda: edge))) == [edge]
+
+
 def test_action_budget_counts_only_actions() -> None:
     source = "for i in range(20):\n    emit(i)\n    if i < 5:\n        sweep((0, 0), (i, i))"
     outcome = run_program(source, make_api(), Limits(max_actions=3))
@@ -473,6 +489,28 @@ def test_even_a_failure_to_report_comes_back_classified(monkeypatch: pytest.Monk
     monkeypatch.setattr(ProgramOutcome, "__init__", flaky)
     outcome = run_program("x = 1", make_api())
     assert (outcome.status, outcome.rule) == (ERROR, "internal") and not failures
+
+
+def zip_of(count: int) -> str:
+    return "r = range(10000)\nx = zip(" + ", ".join(["r"] * count) + ")\n"
+
+
+def test_zip_takes_a_bounded_number_of_sequences() -> None:
+    # 6,000 sequences fit in the source limit, and their zip would ask for gigabytes
+    outcome, peak = measured_run(zip_of(6_000), make_api(), DEFAULT_LIMITS)
+    assert (outcome.status, outcome.rule, outcome.line) == (REJECTED, "builtin_args", 2)
+    assert outcome.message == "zip() takes 1 to 16 positional arguments and no keywords"
+    assert_sane(outcome, DEFAULT_LIMITS, peak)  # what remains is parsing 18 KB of source
+    assert run_program(zip_of(16), make_api()).status == OK
+
+
+def test_zip_charges_its_result_before_building_it() -> None:
+    # 10,000 tuples of 16: about 1.5 MB Python would build before a charge made after could refuse it
+    limits = Limits(max_alloc_bytes=1_000_000)
+    outcome, peak = measured_run(zip_of(16), make_api(), limits)
+    assert (outcome.status, outcome.rule, outcome.line) == (ERROR, "limit_memory", 2)
+    assert outcome.message == "allocated more than 1000000 bytes (estimated)"
+    assert peak < 300_000
 
 
 # ------------------------------------------------------------------------------------------- the hostile corpus

@@ -25,6 +25,9 @@ ACTION_TYPES = {"pick_place": "pick_and_place", "sweep": "sweep"}  # API call ->
 MAX_ROTATION = 360  # |rotation| a program may pass, in degrees; written as the same turn in (-180, 180]
 TIE = 8  # LLM units (a front-image pixel): objects this little farther than the nearest count as equally near
 NO_TARGET = -1  # the id an action gets when the scene lists no object at all (no scene id is negative)
+SHOWN_CHARS = 60  # the most of a value an error message quotes
+SHOWN_ITEMS = 4  # a container with more items is quoted by its type and size
+SHOWN_INT_BITS = 128  # an int with more bits is quoted by its size (printing one takes quadratic time)
 
 
 # ---------------------------------------------------------------------------------------------------- values
@@ -54,17 +57,48 @@ def episode_api(description: EpisodeDescription) -> Api:
 
 
 def _show(value: Any) -> str:
-    if isinstance(value, list | tuple | dict) and len(value) > 4:
-        return f"a {type(value).__name__} of {len(value)} items"
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
+    """A value as an error message quotes it, in time and memory bounded whatever the value: a list, tuple or
+    dict of at most SHOWN_ITEMS items with its items, each container inside it and any larger one by its type
+    and size, a string cut before its repr, the whole cut to SHOWN_CHARS."""
+    kind = type(value)
+    if kind in (list, tuple, dict) and len(value) <= SHOWN_ITEMS:
+        text = _show_items(value)
+    else:
+        text = _show_one(value)
+    return text if len(text) <= SHOWN_CHARS else text[: SHOWN_CHARS - 3] + "..."
+
+
+def _show_items(value: list[Any] | tuple[Any, ...] | dict[Any, Any]) -> str:
+    if type(value) is dict:
+        return "{" + ", ".join(f"{_show_one(key)}: {_show_one(item)}" for key, item in value.items()) + "}"
+    inner = ", ".join(map(_show_one, value))
+    if type(value) is list:
+        return f"[{inner}]"
+    return f"({inner},)" if len(value) == 1 else f"({inner})"
+
+
+def _show_one(value: Any) -> str:
+    kind = type(value)
+    if kind in (list, tuple, dict):
+        return f"a {kind.__name__} of {len(value)} item{'' if len(value) == 1 else 's'}"
+    if kind is str:
+        return repr(value[:SHOWN_CHARS])  # cut first: the repr of a long string is as long
+    if kind is int and value.bit_length() > SHOWN_INT_BITS:
+        return f"an int of {value.bit_length()} bits"
+    if kind in (type(None), bool, int, float):
+        return repr(value)
+    return "an object" if kind is ObjectView else f"a {kind.__name__}"
 
 
 def _number(value: Any, what: str) -> float:
     if type(value) not in (int, float):
         raise ValueError(f"{what} must be a number, not {_show(value)}")
-    if not math.isfinite(value):
-        raise ValueError(f"{what} must be a finite number, not {value!r}")
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # an int beyond the floats' range: the helpers' arithmetic would overflow
+        finite = False
+    if not finite:
+        raise ValueError(f"{what} must be a finite number, not {_show(value)}")
     return value
 
 
@@ -91,7 +125,7 @@ def _point(value: Any, what: str) -> tuple[float, float]:
 def _rotation(value: Any) -> float:
     turn = _number(value, "rotation")
     if abs(turn) > MAX_ROTATION:
-        raise ValueError(f"rotation must be degrees from -{MAX_ROTATION} to {MAX_ROTATION}, not {value!r}")
+        raise ValueError(f"rotation must be degrees from -{MAX_ROTATION} to {MAX_ROTATION}, not {_show(value)}")
     return turn
 
 

@@ -103,6 +103,23 @@ class Budget:
                 if type(item) in DEEP:
                     self._walk(item, depth + 1)
 
+    def _bound_numbers(self, value: Any, depth: int) -> None:
+        """Holds every number in a value (measured first) to the bounds of the numbers a program computes."""
+        kind = type(value)
+        if kind not in DEEP:
+            self._int(value)
+            return
+        self._enter(depth)
+        if kind is dict:
+            items: Any = [*value, *value.values()]
+        else:
+            items = value._fields.values() if kind is ObjectView else value
+        for item in items:
+            if type(item) is int:
+                self._int(item)
+            elif type(item) in DEEP:
+                self._bound_numbers(item, depth + 1)
+
     def _export(self, value: Any) -> Any:
         """A bounded deep copy of a program value for our own code (ranges become lists)."""
         self.nodes = 0

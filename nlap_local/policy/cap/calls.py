@@ -17,6 +17,7 @@ from nlap_local.policy.cap.values import (
     ApiCall,
     estimated_bytes,
     plain,
+    sequence_bytes,
     type_name,
 )
 
@@ -72,6 +73,7 @@ class Calls(Expressions):
             raise Halt("internal", f"API function {name} returned {exc}") from None
         self._measure(returned)
         self._charge(40 * self.nodes)
+        self._bound_numbers(returned, 0)
         return returned
 
     def _sequence(self, value: Any) -> Any:
@@ -156,9 +158,11 @@ class Calls(Expressions):
 
     def _b_zip(self, args: list[Any], kwargs: dict[str, Any]) -> Any:
         sequences = [self._sequence(arg) for arg in args]
-        result = self._new(list(zip(*sequences, strict=False)))
-        self._charge(estimated_bytes(tuple(sequences)) * len(result))
-        return result
+        length = min(map(len, sequences))
+        # charged before it is built: a list of `length` tuples, each holding one item of every sequence
+        self._length(length)
+        self._charge(sequence_bytes(length) + sequence_bytes(len(sequences)) * length)
+        return list(zip(*sequences, strict=False))
 
     def _b_list(self, args: list[Any], kwargs: dict[str, Any]) -> Any:
         return self._new(list(self._sequence(args[0]))) if args else self._new([])

@@ -30,7 +30,7 @@ BUILTIN_ARITY: dict[str, tuple[int, int | None, frozenset[str]]] = {
     "sorted": (1, 1, frozenset({"reverse"})),
     "sum": (1, 2, frozenset()),
     "enumerate": (1, 2, frozenset()),
-    "zip": (1, None, frozenset()),
+    "zip": (1, 16, frozenset()),  # its result grows with its arity (16: the most the grammar writes)
     "list": (0, 1, frozenset()),
     "int": (0, 2, frozenset()),
     "float": (0, 1, frozenset()),

@@ -170,6 +170,10 @@ def estimated_bytes(value: Any) -> int:
     if kind is dict:
         return 232 + 100 * len(value)
     if kind in (list, tuple):
-        return 64 + 40 * len(value)
+        return sequence_bytes(len(value))
     return 32
 
+
+def sequence_bytes(length: int) -> int:
+    """estimated_bytes of a list or tuple of `length` items, before it is made."""
+    return 64 + 40 * length
