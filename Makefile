@@ -3,7 +3,7 @@ PYTHON ?= python3.11
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 MODEL  ?= smollm2-135m-instruct-q4_1
-# reproduce-small's model: the catalog model that solves the most episodes in its budget (README)
+# reproduce-small's model: the catalog model that solves the most episodes in its budget (docs/results.md)
 SMALL_MODEL ?= qwen2.5-coder-0.5b-instruct-q4_k_m
 # llama-cpp-python builds from source; skipping the multimodal (llava) part halves the build, and
 # scripts/llama-cmake-args keeps ggml's AMX kernels out (they segfault here). pip caches the built

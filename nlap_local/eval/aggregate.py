@@ -41,7 +41,7 @@ class Stats:
     successes: int = 0
     invalid: int = 0  # episodes whose output held no valid plan
     # successes reached before the plan's last action: success is checked after every step, so a plan that
-    # cycles through the few destinations a grammar allows can succeed by enumeration (README, "Our modes")
+    # cycles through the few destinations a grammar allows can succeed by enumeration (docs/results.md, "Our modes")
     early_successes: int = 0
     reasons: Counter[str] = field(default_factory=Counter)
     prompt_tokens: int = 0

@@ -32,7 +32,7 @@ def test_reproduce_small_runs_the_15_paper_tasks_at_the_paper_levels() -> None:
     assert set(config.tasks) == set(PAPER_TASKS) and len(config.tasks) == 15
     assert set(config.conditions) == {"cot", "no_cot"}
     assert {"qwen2.5-coder-0.5b-instruct-q4_k_m", "oracle", "perfect-text"} <= set(config.models)
-    assert config.parallel == 8 and config.episodes == 2  # the measured default (README)
+    assert config.parallel == 8 and config.episodes == 2  # the measured default (docs/results.md)
     pairs = {(c.task, c.level) for c in cells(config)}
     assert pairs == {(r.task, "L1") for r in PLACEMENT} | {(r.task, "L4") for r in NOVEL_TASK}
 
