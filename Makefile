@@ -13,7 +13,17 @@ PIP    := $(BIN)/python -m pip --disable-pip-version-check
 # The benchmarks `make bench` runs (`nlap bench all --only NAME` for each; empty: all of them).
 BENCHES ?= sim backends episode throughput reuse stages fuzz
 
-.PHONY: help test reproduce-small reproduce lint bench golden clean-venv
+# The original VIMA-Bench (a checkout, MIT) runs in its own environment, so its old pins (gym 0.21, numpy 1.26)
+# never meet the kit's; the kit talks to it through a worker process (nlap_local/vimabench).
+VIMABENCH  ?= ../shared/vendor/VIMABench
+VIMA_VENV  := .venv-vimabench
+VIMA_PIP   := $(VIMA_VENV)/bin/python -m pip --disable-pip-version-check
+# gym 0.21's setup.py needs the packaging tools of its time, without build isolation.
+VIMA_TOOLS := setuptools==65.5.0 wheel==0.38.4
+VIMA_DEPS  := numpy==1.26.4 pybullet torch==2.13.0 kornia opencv-python-headless transforms3d einops dm-tree \
+              imageio psutil omegaconf importlib_resources matplotlib
+
+.PHONY: help test reproduce-small reproduce lint bench golden clean-venv vimabench
 
 help:
 	@echo "make reproduce-small  set up, fetch Qwen2.5-Coder-0.5B, run the small reproduction (SMALL_MODEL=... for another)"
@@ -21,6 +31,7 @@ help:
 	@echo "make lint             ruff + mypy"
 	@echo "make bench            run every benchmark and write BENCHMARKS.md"
 	@echo "make golden           regenerate the golden files in fixtures/ (review the diff)"
+	@echo "make vimabench        the original VIMA-Bench in .venv-vimabench (VIMABENCH=PATH of a checkout)"
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -70,4 +81,16 @@ golden: $(VENV)/.stamp-dev
 	$(BIN)/python -m nlap_local.tasks.golden fixtures/tasks/golden_episodes.json
 
 clean-venv:
-	rm -rf $(VENV)
+	rm -rf $(VENV) $(VIMA_VENV)
+
+# Its setup.py imports pkg_resources and fails under `pip install -e`: a .pth file puts the checkout on sys.path.
+vimabench: $(VIMA_VENV)/.stamp
+$(VIMA_VENV)/.stamp:
+	@test -d "$(VIMABENCH)/vima_bench" || { echo "no VIMA-Bench checkout at $(VIMABENCH): make vimabench VIMABENCH=PATH"; exit 2; }
+	$(PYTHON) -m venv $(VIMA_VENV)
+	$(VIMA_PIP) install $(VIMA_TOOLS)
+	$(VIMA_PIP) install --no-build-isolation gym==0.21.0
+	$(VIMA_PIP) install $(VIMA_DEPS)
+	echo "$(abspath $(VIMABENCH))" > "$$($(VIMA_VENV)/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/vimabench.pth"
+	$(VIMA_VENV)/bin/python -c "import vima_bench" > /dev/null
+	@touch $@

@@ -24,9 +24,10 @@ ALLOWED = {
     "perception": {"core", "env", "sim", "tasks", "perception"},
     "backends": {"core", "backends"},
     "policy": BELOW_POLICY,
-    "eval": BELOW_POLICY | {"eval"},
-    "benchmarks": BELOW_POLICY | {"eval", "benchmarks"},
-    "cli": BELOW_POLICY | {"eval", "benchmarks", "cli"},
+    "vimabench": {"core", "env", "vimabench"},  # the original VIMA-Bench, reached through a worker process
+    "eval": BELOW_POLICY | {"eval", "vimabench"},
+    "benchmarks": BELOW_POLICY | {"eval", "vimabench", "benchmarks"},
+    "cli": BELOW_POLICY | {"eval", "vimabench", "benchmarks", "cli"},
 }
 # Modules a user or a planner test imports without wanting the simulator or a model runtime.
 LIGHT = [
@@ -38,7 +39,8 @@ LIGHT = [
     "nlap_local.perception.space", "nlap_local.tasks.pools", "nlap_local.policy.schema",
     "nlap_local.eval.store", "nlap_local.eval.stats", "nlap_local.eval.paper", "nlap_local.eval.figure_data",
     "nlap_local.env", "nlap_local.env.actions", "nlap_local.env.view", "nlap_local.env.privileged",
-    "nlap_local.env.source", "nlap_local.benchmarks", "nlap_local.eval.benches",
+    "nlap_local.env.source", "nlap_local.benchmarks", "nlap_local.eval.benches", "nlap_local.vimabench.client",
+    "nlap_local.vimabench.oracle",
 ]
 
 
