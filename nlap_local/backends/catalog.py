@@ -96,11 +96,21 @@ class ModelEntry:
     sources: tuple[Source, ...]
     instruction_tuned: bool = True
     catalog_path: Path = field(default=Path(), compare=False)
+    # set only for a model named by a reference (backends.modelref), not by a catalog file:
+    reference: str = ""  # the canonical reference, which cells and records name the model by
+    format: str = "gguf"  # "gguf" | "hf_folder" (a local Hugging Face folder) | "server" (no file here)
+    local_path: Path | None = None  # the user's own file or folder, used where it is (never copied)
+    origin: dict[str, Any] | None = field(default=None, compare=False)  # what a server said it serves
 
     @property
     def cache_path(self) -> Path:
-        """Where the verified file lives once pulled."""
-        return nlap_home() / "models" / self.id / self.file
+        """Where the verified file lives once pulled (a referenced file: where it is)."""
+        return self.local_path if self.local_path is not None else nlap_home() / "models" / self.id / self.file
+
+    @property
+    def ref(self) -> str:
+        """The name cells, records and `load_backend` take for this model: its catalog id or its reference."""
+        return self.reference or self.id
 
 
 TOP_KEYS = ("id", "name", "description", "backends", "architecture", "file", "sha256", "size",

@@ -57,3 +57,15 @@ class HttpBackendError(BackendError):
 
 class ReplayMissError(BackendError):
     """A replay-only cache that holds no completion for a request."""
+
+
+class ModelReferenceError(NlapError):
+    """A model reference (a file, a folder or a server model) that names nothing the kit can run."""
+
+    exit_code = 2
+
+
+class ModelServerUnreachable(ModelReferenceError):
+    """A server model whose server does not answer (nothing listens there, or it is not an OpenAI-style API)."""
+
+    exit_code = 1

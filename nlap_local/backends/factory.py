@@ -1,33 +1,39 @@
-"""Builds a backend for a catalog model: `load_backend` (any catalog backend) and `load_local_backend`."""
+"""Builds a backend for a catalog model or reference: `load_backend` (any backend) and `load_local_backend`."""
 
 from __future__ import annotations
 
 from typing import Any
 
-from nlap_local.backends.catalog import DEFAULT_MODEL, ModelEntry, get_entry
+from nlap_local.backends.catalog import DEFAULT_MODEL, ModelEntry
 from nlap_local.backends.errors import BackendError
 from nlap_local.backends.ids import BACKENDS, LOCAL_BACKENDS, RUNS
 from nlap_local.backends.modelcheck import check_model_file, explain_llama_failure
+from nlap_local.backends.modelref import http_config, resolve_model
 from nlap_local.backends.options import LocalOptions
 from nlap_local.backends.protocol import Backend, LocalBackend, LocalBackendClass
 
 
 def load_backend(model_id: str | None = None, backend: str | None = None, *,
                  options: LocalOptions | None = None, http: Any = None) -> Backend:
-    """The backend for catalog model `model_id` (default: the kit's default model).
+    """The backend for `model_id`, a catalog id or a model reference (default: the kit's default model).
 
-    `backend` defaults to the entry's first listed backend. For "openai_http", `http` is an HttpConfig
-    (else it is read from NLAP_OPENAI_* variables, with the catalog id as the model name unless
-    NLAP_OPENAI_MODEL is set) and the catalog's sha256 is recorded as the weights' identity.
+    `backend` defaults to the entry's first listed backend. A server model (`openai:URL#NAME`) runs on
+    "openai_http" with the URL, name and dialect its reference resolved to. For a catalog model on
+    "openai_http", `http` is an HttpConfig (else it is read from NLAP_OPENAI_* variables, with the catalog
+    id as the model name unless NLAP_OPENAI_MODEL is set) and the catalog's sha256 is recorded as the
+    weights' identity.
     """
-    entry = get_entry(model_id or DEFAULT_MODEL)
+    entry = resolve_model(model_id or DEFAULT_MODEL)
     name = _backend_name(entry, backend)
     if name == "openai_http":
         import os
 
         from nlap_local.backends.openai_http import HttpConfig, OpenAIHttpBackend
 
-        config = http or HttpConfig.from_env(os.environ.get("NLAP_OPENAI_MODEL") or entry.id)
+        if entry.format == "server":
+            config = http or http_config(entry)
+        else:
+            config = http or HttpConfig.from_env(os.environ.get("NLAP_OPENAI_MODEL") or entry.id)
         return OpenAIHttpBackend(config, entry.id, entry.sha256, sequences=(options or LocalOptions()).sequences)
     return _load_local(entry, name, options)
 
@@ -35,7 +41,7 @@ def load_backend(model_id: str | None = None, backend: str | None = None, *,
 def load_local_backend(model_id: str | None = None, backend: str | None = None, *,
                        options: LocalOptions | None = None) -> LocalBackend:
     """Like `load_backend`, for a backend that runs the model in this process (ids.LOCAL_BACKENDS)."""
-    entry = get_entry(model_id or DEFAULT_MODEL)
+    entry = resolve_model(model_id or DEFAULT_MODEL)
     name = _backend_name(entry, backend)
     if name not in LOCAL_BACKENDS:
         raise BackendError(f"The {name} backend does not run a model in this process; local backends are "
@@ -55,8 +61,9 @@ def _load_local(entry: ModelEntry, name: str, options: LocalOptions | None) -> L
 
 
 def check_model(model_id: str, backend: str | None = None) -> None:
-    """Refuse a missing, truncated, corrupt or mislabelled model file before a sweep starts."""
-    entry = get_entry(model_id)
+    """Refuse a missing, truncated, corrupt or mislabelled model file (or an absent server model) before a
+    sweep starts."""
+    entry = resolve_model(model_id)
     check_model_file(entry, _backend_name(entry, backend))
 
 
@@ -64,7 +71,10 @@ def _backend_name(entry: ModelEntry, backend: str | None) -> str:
     name = BACKENDS.canonical(backend or entry.backends[0])
     if RUNS[name] == "script":
         raise BackendError("The scripted backend is built directly: ScriptedBackend(replies).")
+    if entry.format == "server" and RUNS[name] != "server":
+        raise BackendError(f"{entry.ref} is a model on a server; it runs only on the openai_http backend, not {name}.",
+                           hint="Drop --backend (or the sweep's backend), or name a local file instead.")
     if RUNS[name] != "server" and name not in entry.backends:  # any catalog model may sit behind a server
-        raise BackendError(f"Model '{entry.id}' does not run on the {name} backend; it lists "
+        raise BackendError(f"Model '{entry.ref}' does not run on the {name} backend; it lists "
                            f"{', '.join(entry.backends)}.")
     return name

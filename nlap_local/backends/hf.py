@@ -81,6 +81,8 @@ class TransformersBackend:
         if not options.allow_online:
             os.environ["HF_HUB_OFFLINE"] = "1"
         _, transformers = _require_hf()
+        if entry.format == "hf_folder" and entry.local_path is not None:  # a referenced folder, used where it is
+            return cls(entry.local_path, entry.id, entry.sha256, None, options)
         gguf = require_cached(entry)
         folder = ensure_converted(entry, gguf, transformers)
         tokenizer = transformers.AutoTokenizer.from_pretrained(str(folder))

@@ -23,6 +23,8 @@ def check_model_file(entry: ModelEntry, backend: str) -> Path | None:
     """
     if backend not in LOCAL_BACKENDS:
         return None
+    if entry.format == "hf_folder" and entry.local_path is not None:
+        return entry.local_path  # hashed when its reference resolved; transformers reads it where it is
     from nlap_local.backends.fetch import require_cached
     from nlap_local.backends.gguf_header import read_gguf_info
 
@@ -44,9 +46,11 @@ def explain_llama_failure(entry: ModelEntry, path: Path) -> BackendError:
     if reason and "unknown model architecture" in reason:
         hint = (f"This build (llama-cpp-python {llama_cpp.__version__}) cannot run '{entry.architecture}' models; "
                 "use a model of an architecture it supports, or a newer llama-cpp-python.")
+    elif entry.local_path is not None:
+        hint = "The file may be damaged or cut short; compare it with where it came from."
     else:
         hint = f"If the file is damaged, re-fetch it with: nlap models pull {entry.id} --force"
-    return BackendError(f"llama.cpp could not load {path} (model '{entry.id}', GGUF architecture "
+    return BackendError(f"llama.cpp could not load {path} (model '{entry.ref}', GGUF architecture "
                         f"'{entry.architecture}').{said}", hint=hint)
 
 

@@ -109,16 +109,16 @@ def measure(config: SweepConfig, model: str, episodes: int, repeats: int, *, fas
             profile: Path | None = None, progress: Any = None) -> dict[str, Any]:
     """Run the episodes `repeats` times (fresh KV state each time); after each kit episode, replay its
     token work on raw llama.cpp. Model loading is timed apart."""
-    from nlap_local.backends.catalog import get_entry
     from nlap_local.backends.fetch import require_cached
     from nlap_local.backends.llamacpp import LlamaCppBackend
+    from nlap_local.backends.modelref import resolve_model
     from nlap_local.backends.options import LocalOptions
     from nlap_local.backends.raw_llama import RawLlama
     from nlap_local.eval.runner import PlannerCells
     from nlap_local.eval.store import RecordStore
 
-    entry = get_entry(model)
-    chosen = bench_cells(config, entry.id, episodes)
+    entry = resolve_model(model)
+    chosen = bench_cells(config, entry.ref, episodes)
     clock = time.perf_counter()
     backend = LlamaCppBackend.from_entry(entry, LocalOptions(fast_forward=fast_forward))
     load_s = time.perf_counter() - clock
@@ -131,7 +131,7 @@ def measure(config: SweepConfig, model: str, episodes: int, repeats: int, *, fas
             for rep in range(repeats):
                 backend.reset()
                 run_dir = Path(scratch) / f"pass{rep}"
-                runner = PlannerCells(replace(config, models=(entry.id,), parallel=1), run_dir,
+                runner = PlannerCells(replace(config, models=(entry.ref,), parallel=1), run_dir,
                                       factory=lambda _: recorder)
                 store = RecordStore(run_dir / "records.jsonl")
                 timings = []
@@ -160,7 +160,7 @@ def measure(config: SweepConfig, model: str, episodes: int, repeats: int, *, fas
         backend.close()
         raw.close()
     result = summarize(passes)
-    result.update({"model": entry.id, "threads": backend.threads, "fast_forward": fast_forward,
+    result.update({"model": entry.ref, "threads": backend.threads, "fast_forward": fast_forward,
                    "capabilities": backend.capabilities.to_dict(),
                    "episodes": len(chosen), "repeats": repeats, "load_s": round(load_s, 2),
                    "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)})
@@ -175,16 +175,16 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
     """The slice with `parallel` episodes in flight, `repeats` times (the batch context's held prefix
     forgotten before each): wall time and throughput of the whole slice, and raw llama.cpp replaying the
     same token work through the same K-slot schedule (`raw_llama.RawBatchLlama`). Model loading apart."""
-    from nlap_local.backends.catalog import get_entry
     from nlap_local.backends.fetch import require_cached
     from nlap_local.backends.llamacpp import LlamaCppBackend
+    from nlap_local.backends.modelref import resolve_model
     from nlap_local.backends.options import LocalOptions
     from nlap_local.backends.raw_llama import RawBatchLlama
     from nlap_local.core.hashing import sha256_text
     from nlap_local.eval.runner import PlannerCells
 
-    entry = get_entry(model)
-    chosen = bench_cells(config, entry.id, episodes)
+    entry = resolve_model(model)
+    chosen = bench_cells(config, entry.ref, episodes)
     clock = time.perf_counter()
     backend = LlamaCppBackend.from_entry(entry, LocalOptions(fast_forward=fast_forward, sequences=parallel))
     load_s = time.perf_counter() - clock
@@ -199,7 +199,7 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
                 def serve(_: str, recorder: _StreamRecorder = recorder) -> Any:
                     return recorder
 
-                runner = PlannerCells(replace(config, models=(entry.id,), parallel=parallel),
+                runner = PlannerCells(replace(config, models=(entry.ref,), parallel=parallel),
                                       Path(scratch) / f"pass{rep}", factory=serve)
                 clock = time.perf_counter()
                 solved = 0
@@ -229,7 +229,7 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
         backend.close()
     wall = statistics.median(walls)
     result: dict[str, Any] = {
-        "model": entry.id, "threads": backend.threads, "parallel": parallel, "fast_forward": fast_forward,
+        "model": entry.ref, "threads": backend.threads, "parallel": parallel, "fast_forward": fast_forward,
         "episodes": len(chosen), "repeats": repeats, "load_s": round(load_s, 2), "wall_s": round(wall, 2),
         "wall_per_pass": [round(w, 2) for w in walls], "episodes_per_hour": round(3600 * len(chosen) / wall, 1),
         "completion_tokens_per_s": round(tokens["completion_tokens"] / wall, 1), **tokens, "solved": solved,

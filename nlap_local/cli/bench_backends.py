@@ -29,22 +29,23 @@ def backends(models: tuple[str, ...], backends: tuple[str, ...], tokens: int, re
     Run it alone on the machine (under the shared lock): a second inference process halves both.
     """
     from nlap_local.backends import fetch
-    from nlap_local.backends.catalog import get_entry, load_catalog
+    from nlap_local.backends.catalog import load_catalog
+    from nlap_local.backends.modelref import resolve_model
 
-    entries = [get_entry(m) for m in models] if models else [
+    entries = [resolve_model(m) for m in models] if models else [
         e for e in load_catalog().values() if fetch.cache_state(e).status == "verified"]
     rows = []
     for entry in entries:
         for backend in backends or LOCAL_BACKENDS:
             if backend not in entry.backends:
                 continue
-            note(f"bench {entry.id} on {backend}")
-            command = [sys.executable, "-m", "nlap_local.benchmarks.backends", "--model", entry.id, "--backend", backend,
+            note(f"bench {entry.ref} on {backend}")
+            command = [sys.executable, "-m", "nlap_local.benchmarks.backends", "--model", entry.ref, "--backend", backend,
                        "--tokens", str(tokens), "--repeats", str(repeats)]
             done = subprocess.run(command, capture_output=True, text=True, check=False)
             lines = done.stdout.strip().splitlines()
             rows.append(json.loads(lines[-1]) if lines else
-                        {"model": entry.id, "backend": backend, "error": done.stderr.strip()[-300:]})
+                        {"model": entry.ref, "backend": backend, "error": done.stderr.strip()[-300:]})
     if as_json:
         emit_json({"tokens": tokens, "repeats": repeats, "results": rows})
         return

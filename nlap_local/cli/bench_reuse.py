@@ -21,13 +21,14 @@ def bench_reuse(model: str | None, config_paths: tuple[Path, ...], as_json: bool
     fewest any prefix cache could evaluate (the prompts' token trie) and the earlier condition-major
     order. Target: evaluated / total <= 1/3. A real sweep's records give the same count
     (`nlap eval` prints it)."""
-    from nlap_local.backends.catalog import DEFAULT_MODEL, get_entry
+    from nlap_local.backends.catalog import DEFAULT_MODEL
     from nlap_local.backends.llamacpp import LlamaTokenizer
+    from nlap_local.backends.modelref import resolve_model
     from nlap_local.benchmarks.reuse import condition_major, floor, in_order, sweep_prompts
     from nlap_local.core.paths import REPO_DIR
     from nlap_local.eval.sweep import load_sweep
 
-    entry = get_entry(model or DEFAULT_MODEL)
+    entry = resolve_model(model or DEFAULT_MODEL)
     paths = config_paths or (REPO_DIR / "configs" / "reproduce-small.toml", REPO_DIR / "configs" / "reproduce.toml")
     configs = [(path, load_sweep(path)) for path in paths]  # a bad sweep file fails before any model file opens
     tokenizer = LlamaTokenizer.from_entry(entry)
@@ -35,8 +36,8 @@ def bench_reuse(model: str | None, config_paths: tuple[Path, ...], as_json: bool
     try:
         for path, config in configs:
             note(f"bench reuse: {path.name}")
-            prompts = sweep_prompts(config, entry.id, tokenizer.tokenize_prompt, progress=note)
-            earlier = sweep_prompts(config, entry.id, tokenizer.tokenize_prompt, order=condition_major)
+            prompts = sweep_prompts(config, entry.ref, tokenizer.tokenize_prompt, progress=note)
+            earlier = sweep_prompts(config, entry.ref, tokenizer.tokenize_prompt, order=condition_major)
             run, best, old = in_order(prompts), floor(prompts), in_order(earlier)
             rows.append({"sweep": path.name, "episodes": len(prompts), "prompt_tokens": run.total,
                          "evaluated": run.evaluated, "ratio": round(run.ratio, 4), "floor": best.evaluated,
@@ -44,9 +45,9 @@ def bench_reuse(model: str | None, config_paths: tuple[Path, ...], as_json: bool
     finally:
         tokenizer.close()
     if as_json:
-        emit_json({"model": entry.id, "target": 1 / 3, "results": rows})
+        emit_json({"model": entry.ref, "target": 1 / 3, "results": rows})
         return
-    emit_table(f"nlap bench reuse: prompt tokens evaluated / total ({entry.id} tokenizer)",
+    emit_table(f"nlap bench reuse: prompt tokens evaluated / total ({entry.ref} tokenizer)",
                ["sweep", "model episodes", "prompt tokens", "evaluated", "run order", "floor (any cache)",
                 "condition-major"],
                [[r["sweep"], r["episodes"], r["prompt_tokens"], r["evaluated"], f"{r['ratio']:.3f}",

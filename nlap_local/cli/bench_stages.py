@@ -24,14 +24,14 @@ def bench_stages(model: str, condition: str, seeds: int, task_ids: tuple[str, ..
     writes it), then do the grammar work decoding it costs: the request's first grammar compiled, and at
     every token that closes a JSON object the next stage compiled and caught up with the text so far. Prints
     medians and maxima in milliseconds. Runs on the simulator and the tokenizer alone: no model decodes."""
-    from nlap_local.backends.catalog import get_entry
     from nlap_local.backends.guidance import require_llguidance
     from nlap_local.backends.llamacpp import LlamaTokenizer
+    from nlap_local.backends.modelref import resolve_model
     from nlap_local.benchmarks.stages import answer_cost, perfect_answers, summary
     from nlap_local.tasks import TASK_IDS, get_task
 
     tasks = [get_task(t).id for t in task_ids] if task_ids else list(TASK_IDS)
-    entry = get_entry(model)
+    entry = resolve_model(model)
     answers = list(perfect_answers(condition, tasks, range(seeds), progress=note))  # bad input fails first
     llg = require_llguidance("llama")
     tokenizer = LlamaTokenizer.from_entry(entry)
@@ -42,10 +42,10 @@ def bench_stages(model: str, condition: str, seeds: int, task_ids: tuple[str, ..
         tokenizer.close()
     result = summary(costs)
     if as_json:
-        emit_json({"model": entry.id, "condition": condition, "seeds": seeds, "summary": result,
+        emit_json({"model": entry.ref, "condition": condition, "seeds": seeds, "summary": result,
                    "answers": [c.__dict__ for c in costs]})
         return
-    emit_table(f"nlap bench stages: {condition}, {entry.id} vocabulary, {result['answers']} perfect answers "
+    emit_table(f"nlap bench stages: {condition}, {entry.ref} vocabulary, {result['answers']} perfect answers "
                f"({result['stage_count']} stages)",
                ["measure", "median", "max"],
                [["stages per answer", f"{result['stages_median']:g}", f"{result['stages_max']:g}"],

@@ -25,7 +25,10 @@ class Column:
     def label(self) -> str:
         # a condition with our modes is not the paper's protocol: every column says so
         ours = " (ours)" if is_ours(self.condition) else ""
-        name = self.model if self.condition == NO_CONDITION else f"{self.model} {self.condition}{ours}"
+        from nlap_local.backends.modelref import display_name
+
+        model = display_name(self.model)  # a file's name, a server model's name: not a 200-character path
+        name = model if self.condition == NO_CONDITION else f"{model} {self.condition}{ours}"
         return name if self.describer == "ground_truth" else f"{name} [{self.describer}]"
 
     def sort_key(self) -> tuple[int, str, int, str]:

@@ -145,7 +145,10 @@ Chart = SuccessChart | ConditionsChart | FailuresChart | SpeedChart
 
 def group_name(column: Column) -> str:
     """A column's model, with its describer when that is not the default."""
-    return column.model if column.describer == "ground_truth" else f"{column.model} [{column.describer}]"
+    from nlap_local.backends.modelref import display_name
+
+    model = display_name(column.model)
+    return model if column.describer == "ground_truth" else f"{model} [{column.describer}]"
 
 
 def condition_label(condition: str) -> str:

@@ -42,12 +42,14 @@ class Fingerprints:
             out["describer"] = describer_options(cell.describer)
         if cell.is_baseline:
             return out
-        from nlap_local.backends.catalog import get_entry
         from nlap_local.backends.factory import BACKENDS
+        from nlap_local.backends.modelref import resolve_model
         from nlap_local.eval.decoding import as_record, merge
         from nlap_local.policy.prompts import prompt_hash
 
-        entry = get_entry(cell.model)
+        entry = resolve_model(cell.model)
+        if entry.origin is not None:  # a server model: what the server said it serves, and how it is asked
+            out["model_origin"] = entry.origin
         out.update({"model_sha256": entry.sha256,
                     "backend": BACKENDS.canonical(self.config.backend or entry.backends[0]),
                     "decoding": as_record(merge(cell.model, self.config.decoding)),

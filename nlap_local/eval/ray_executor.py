@@ -81,10 +81,10 @@ class CellWorker:
         there and verified already, or NLAP_HOME points to a shared folder holding it. A server model needs none."""
         if model in self._ready or self._factory is not None:
             return
-        from nlap_local.backends.catalog import get_entry
         from nlap_local.backends.fetch import pull
+        from nlap_local.backends.modelref import resolve_model
 
-        entry = get_entry(model)
+        entry = resolve_model(model)
         if (self._config.backend or entry.backends[0]) != "openai_http":
             pull(entry, show_progress=False)
         self._ready.add(model)

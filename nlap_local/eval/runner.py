@@ -185,7 +185,9 @@ class PlannerCells:
         from nlap_local.eval.transcript import save_run
 
         condition = "baseline" if cell.condition == NO_CONDITION else cell.condition
-        folder = self.run_dir / "transcripts" / cell.model / condition / cell.describer
+        from nlap_local.backends.modelref import model_slug
+
+        folder = self.run_dir / "transcripts" / model_slug(cell.model) / condition / cell.describer
         if cell.bench != KIT:
             folder = folder / cell.bench
         keep = ("model", "model_sha256", "backend", "condition", "prompt_hash", "package_version", "git_revision")

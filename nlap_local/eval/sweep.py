@@ -107,16 +107,21 @@ class Cell:
 
 
 def canonical_model(name: str) -> str:
-    """A baseline's id (with its aliases) or a catalog model id; unknown names suggest the closest."""
+    """A baseline's id (with its aliases), a catalog model id, or a model reference (a .gguf file, a Hugging
+    Face folder, a server model; backends.modelref) in its canonical spelling, checked to resolve; unknown
+    names suggest the closest."""
     name = BASELINE_ALIASES.get(name, name)
     if name in BASELINES:
         return name
     from nlap_local.backends.catalog import load_catalog
+    from nlap_local.backends.modelref import SPELLINGS, parse_reference, resolve_model
 
-    ids = list(load_catalog())
-    if name not in ids:
-        raise unknown_name("model", name, [*ids, *BASELINES])
-    return name
+    catalog = load_catalog()
+    if parse_reference(name, catalog).kind == "catalog" and name not in catalog:
+        error = unknown_name("model", name, [*catalog, *BASELINES])
+        error.hint = f"{error.hint + ' ' if error.hint else ''}A model is named by {SPELLINGS}."
+        raise error
+    return resolve_model(name).ref
 
 
 def resolve_tasks(names: Iterable[str]) -> tuple[str, ...]:
