@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from nlap_local.backends import fetch
@@ -111,3 +113,35 @@ def remove(model_id: str) -> None:
     entry = get_entry(model_id)
     removed = fetch.remove(entry)
     click.echo(f"removed {entry.cache_path}" if removed else f"{entry.id} was not cached")
+
+
+@models.command()
+@click.argument("file", metavar="PATH", type=click.Path(path_type=Path, dir_okay=False))
+@click.option("--id", "model_id", default=None, help="The id to give it (default: the file name, lower-cased).")
+@click.option("--force", is_flag=True, help="Replace an entry of yours with this id.")
+@click.option("--chat-template", "template_file", type=click.Path(path_type=Path, exists=True, dir_okay=False),
+              default=None, help="A Jinja chat template, for a GGUF that carries none (a base model).")
+@json_option
+def add(file: Path, model_id: str | None, force: bool, template_file: Path | None, as_json: bool) -> None:
+    """Give a local GGUF file a catalog id: hash it, read its header (architecture, context length, chat
+    template) and write $NLAP_HOME/catalog/ID.toml. The cache links to the file (no copy); `--model ID`
+    then runs it like any catalog model. Without an id, `--model PATH` runs the file too.
+
+    \b
+    Example:
+      nlap models add ~/models/qwen2.5-7b-instruct-q4_k_m.gguf --id qwen7b
+      nlap eval --model qwen7b --tasks visual_manipulation --episodes 1
+    """
+    from nlap_local.backends.catalog_add import add_model
+
+    template = template_file.read_text(encoding="utf-8") if template_file else None
+    entry = add_model(file, model_id, force=force, chat_template=template)
+    row = {"id": entry.id, "catalog": str(entry.catalog_path), "file": str(file.expanduser().absolute()),
+           "sha256": entry.sha256, "size": entry.size, "architecture": entry.architecture,
+           "context_length": entry.context_length, "chat_template": entry.chat_template.source}
+    if as_json:
+        emit_json({"added": row})
+        return
+    click.echo(f"added {entry.id}: {entry.architecture}, {human_bytes(entry.size)}, context {entry.context_length}, "
+               f"chat template from {'the file' if entry.chat_template.source == 'gguf' else 'your template'}\n"
+               f"  {entry.catalog_path}\n  sha256 {entry.sha256}")
