@@ -14,7 +14,7 @@ from nlap_local.core.progress import note
 
 
 @click.command("backends")
-@click.option("--model", "models", multiple=True, help="Catalog ids (default: every cached model).")
+@click.option("--model", "models", multiple=True, help="Catalog ids or .gguf files (default: every cached model).")
 @click.option("--backend", "backends", multiple=True, type=click.Choice(LOCAL_BACKENDS), help="Default: every local one.")
 @click.option("--tokens", default=96, show_default=True, help="Tokens to generate per run.")
 @click.option("--repeats", default=3, show_default=True, help="Runs per setting (the median is shown).")

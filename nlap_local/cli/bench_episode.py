@@ -11,7 +11,7 @@ from nlap_local.core.progress import note
 
 
 @click.command("episode")
-@click.option("--model", default=None, help="Catalog id of a llama.cpp model (default: the kit's default).")
+@click.option("--model", default=None, help="Catalog id or .gguf file of a llama.cpp model (default: the kit's default).")
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
               help="Sweep TOML whose model episodes are timed, in its run order (default: the reproduce-small sweep).")
 @click.option("--episodes", type=int, default=8, show_default=True, help="How many of the sweep's model episodes.")

@@ -11,7 +11,7 @@ from nlap_local.core.progress import note
 
 
 @click.command("reuse")
-@click.option("--model", default=None, help="Catalog id whose tokenizer counts the tokens (default: the kit's default).")
+@click.option("--model", default=None, help="Catalog id or .gguf file whose tokenizer counts the tokens (default: the kit's default).")
 @click.option("--config", "config_paths", multiple=True, type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Sweep TOML (repeatable; default: configs/reproduce-small.toml and configs/reproduce.toml).")
 @json_option

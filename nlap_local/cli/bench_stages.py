@@ -12,7 +12,7 @@ STAGE_MODEL = "qwen2.5-coder-0.5b-instruct-q4_k_m"  # the largest vocabulary in 
 
 @click.command("stages")
 @click.option("--model", default=STAGE_MODEL, show_default=True,
-              help="Catalog id whose GGUF vocabulary the grammars compile against (no weights are loaded).")
+              help="Catalog id or .gguf file whose vocabulary the grammars compile against (no weights are loaded).")
 @click.option("--condition", default="cot+anchored+matching", show_default=True,
               help="A condition with one of our staged modes (+anchored, +matching).")
 @click.option("--seeds", type=click.IntRange(1, 50), default=3, show_default=True,

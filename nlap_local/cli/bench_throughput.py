@@ -28,7 +28,7 @@ def _ks(text: str) -> list[int]:
 
 
 @click.command("throughput")
-@click.option("--model", "models", multiple=True, help=f"Catalog ids (repeatable; default: {', '.join(MODELS)}).")
+@click.option("--model", "models", multiple=True, help=f"Catalog ids or .gguf files (repeatable; default: {', '.join(MODELS)}).")
 @click.option("--parallel", "parallel", default="1,2,4,8", show_default=True, help="The K values, comma-separated.")
 @click.option("--episodes", type=click.IntRange(1), default=16, show_default=True,
               help="The first model episodes of the sweep (reproduce-small unless --config).")
@@ -77,7 +77,9 @@ def _differing(result: dict[str, Any], one: dict[str, Any] | None) -> str:
 
 
 def _measure(model: str, k: int, episodes: int, config_path: Path | None, raw: bool, save: Path | None) -> dict[str, Any]:
-    saved = save / f"{model}-k{k}.json" if save else None
+    from nlap_local.backends.modelref import model_slug
+
+    saved = save / f"{model_slug(model)}-k{k}.json" if save else None
     if saved is not None and saved.is_file():
         note(f"bench throughput: {model} K={k}: reusing {saved}")
         result: dict[str, Any] = json.loads(saved.read_text(encoding="utf-8"))

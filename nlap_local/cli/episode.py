@@ -19,7 +19,8 @@ PERFECT_NAMES = (PERFECT, "perfect_text", "perfect")
 @click.option("--level", type=click.Choice(["L1", "L2", "L3", "L4"], case_sensitive=False), default=None,
               help="Generalization level (default: the task's first level).")
 @click.option("--model", "model_id", default=None,
-              help=f"Catalog model id (default: the kit's default model), or '{PERFECT}' for the oracle's plan "
+              help=f"Catalog model id (default: the kit's default model); a reference: a .gguf file, a Hugging Face folder, openai:http://HOST:PORT/v1#NAME, ollama/NAME or llama-server[:PORT]/NAME; or "
+                   f"'{PERFECT}' for the oracle's plan "
                    "written as model text (the perfect-text ceiling).")
 @click.option("--backend", default=None, help="Backend for the model (default: the catalog entry's first).")
 @click.option("--condition", default="cot", show_default=True,

@@ -71,7 +71,8 @@ def _default_out(config: Any) -> Path:
 @click.option("--episodes", type=click.IntRange(1), default=None, help="Episodes (seeds) per task and level.")
 @click.option("--first-seed", type=click.IntRange(0), default=None, help="First seed (default 0).")
 @click.option("--model", "models", multiple=True,
-              help="Catalog model id, or a baseline: oracle, random, perfect-text. Repeatable.")
+              help="Catalog model id; or a reference: a .gguf file, a Hugging Face folder, openai:http://HOST:PORT/v1#NAME, ollama/NAME or llama-server[:PORT]/NAME (docs/backends.md); or a baseline: oracle, "
+                   "random, perfect-text. Repeatable: two server models are two columns.")
 @click.option("--condition", "conditions", multiple=True,
               help="Prompt condition: cot, no_cot, zero_shot; add our modes with +: +anchored, +anchored-point, "
               "+matching, +matching-first, +scN, +closed (e.g. cot+anchored+matching); cap-cot, cap-no_cot: code as policies "
@@ -134,6 +135,9 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
     the same command (or `nlap eval --resume RUN`) skips what is done. Example:
 
       nlap eval --tasks paper --episodes 30 --model smollm2-135m-instruct-q4_1 --condition cot --condition no_cot
+
+    A model is a catalog id or a reference: `--model ~/models/my.Q4_K_M.gguf`, `--model
+    openai:http://127.0.0.1:8080/v1#qwen2.5-7b`, `--model ollama/llama3.1` (docs/backends.md).
     """
     from nlap_local.eval.run import run_sweep
 

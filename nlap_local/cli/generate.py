@@ -14,7 +14,7 @@ from nlap_local.core.progress import note
 
 @click.command()
 @click.argument("prompt")
-@click.option("--model", "model_id", default=None, help="Catalog model id (default: the kit's default model).")
+@click.option("--model", "model_id", default=None, help="Catalog model id (default: the kit's default model), or a reference: a .gguf file, a Hugging Face folder, openai:http://HOST:PORT/v1#NAME, ollama/NAME or llama-server[:PORT]/NAME.")
 @click.option("--backend", default=None, help="llama_cpp, transformers or openai_http (default: the model's first).")
 @click.option("--schema", "schema_file", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="A JSON Schema file the reply must satisfy (grammar-constrained).")
