@@ -148,3 +148,13 @@ def test_models_add_writes_an_entry_that_get_entry_loads(copied_gguf: Path, defa
     assert nlap("models", "add", str(copied_gguf), "--id", "tiny-chat", "--force").returncode == 0
     shipped = nlap("models", "add", str(copied_gguf), "--id", default_model.id, "--force")
     assert shipped.returncode == 2 and "one of the kit's own" in shipped.stderr
+
+
+def test_a_sweep_file_takes_references_and_names_itself_in_their_errors(tmp_path: Path, nlap_home: Path) -> None:
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(f'tasks = ["rotate"]\nepisodes = 1\nmodels = ["oracle", "{tmp_path}/nope.gguf"]\n',
+                     encoding="utf-8")
+    done = nlap("eval", "--config", str(sweep), "--out", str(tmp_path / "run"))
+    assert done.returncode == 2, done.stderr
+    assert f"error: {sweep}: No model file or folder at {tmp_path}/nope.gguf." in done.stderr
+    assert not (tmp_path / "run" / "records.jsonl").exists()
