@@ -105,11 +105,13 @@ def test_a_gguf_llama_cpp_cannot_load_is_refused_with_its_reason(tmp_path: Path,
 
 
 @pytest.fixture
-def copied_gguf(default_model: ModelEntry, tmp_path: Path, nlap_home: Path) -> Path:
-    """The default model's file under a new name in a fresh folder, and a fresh NLAP_HOME: no catalog entry."""
+def copied_gguf(default_model: ModelEntry, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The default model's file under a new name in a fresh folder, then a fresh NLAP_HOME
+    (tmp_path / "nlap-home"): no catalog entry, no cached copy."""
     target = tmp_path / "my models" / "Tiny Chat.Q4_1.gguf"
     target.parent.mkdir()
-    shutil.copyfile(require_cached(default_model), target)
+    shutil.copyfile(require_cached(default_model), target)  # from the user's cache, before NLAP_HOME moves
+    monkeypatch.setenv("NLAP_HOME", str(tmp_path / "nlap-home"))
     return target
 
 
@@ -126,14 +128,18 @@ def test_a_gguf_path_runs_a_sweep_with_no_catalog_entry(copied_gguf: Path, defau
     assert record["transcript"].startswith(f"transcripts/{model_slug(str(copied_gguf))}/cot/")
     assert (out / record["transcript"]).is_file()
     report = (out / "report.md").read_text(encoding="utf-8")
-    assert "Tiny Chat.Q4_1 cot" in report and str(copied_gguf.parent) not in report  # a readable column name
+    headers = [line for line in report.splitlines() if line.startswith("| # | task |")]
+    assert headers and all("| Tiny Chat.Q4_1 cot |" in h and str(copied_gguf) not in h for h in headers)
+    assert f"{copied_gguf} {default_model.sha256[:12]}" in report  # the provenance line: the file and its sha
     # the sha256 was computed once: a second run reads it from the cache (and resumes: nothing to run)
     again = nlap("eval", *TINY, "--model", str(copied_gguf), "--out", str(out), "--json", "--no-report")
     assert again.returncode == 0 and json.loads(again.stdout)["skipped"] == 1, again.stderr
+    assert len(list((tmp_path / "nlap-home" / "file-hashes").glob("*.json"))) == 1
 
 
 def test_models_add_writes_an_entry_that_get_entry_loads(copied_gguf: Path, default_model: ModelEntry,
-                                                         nlap_home: Path) -> None:
+                                                         tmp_path: Path) -> None:
+    nlap_home = tmp_path / "nlap-home"
     done = nlap("models", "add", str(copied_gguf), "--id", "tiny-chat", "--json")
     assert done.returncode == 0, done.stderr
     added = json.loads(done.stdout)["added"]
