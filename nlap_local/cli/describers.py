@@ -21,13 +21,14 @@ def describers(ctx: click.Context, as_json: bool) -> None:
     if ctx.invoked_subcommand is not None:
         return
     from nlap_local.perception import DESCRIBERS, describer
+    from nlap_local.perception.base import options_of
 
     rows: list[dict[str, Any]] = []
     for name in DESCRIBERS:
         made = describer(name)
         doc = (type(made).__doc__ or "").strip().splitlines()[0]
         rows.append({"describer": name, "privileged": made.needs_privileged,
-                     "options": {f.name: getattr(made, f.name) for f in dataclasses.fields(made)},  # type: ignore[arg-type]
+                     "options": options_of(made),
                      "summary": doc})
     if as_json:
         emit_json({"describers": rows})

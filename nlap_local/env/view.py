@@ -24,11 +24,12 @@ CONSTRAINT = "constraint"  # what must not be crossed or touched ("bounds", "con
 DEMONSTRATION = "demonstration"  # a definition or demonstration; its objects are not on the table
 ARRANGEMENT = "arrangement"  # a scene or frame: objects of the table, in an arrangement to match or reach
 ROLES = (MOVED, DESTINATION, CONSTRAINT, DEMONSTRATION, ARRANGEMENT)
+NO_SEGMENT = 255  # the segmentation id of "nothing" (no object there) in every CameraImage
 
 
 @dataclass(frozen=True, eq=False)
 class CameraImage:
-    """One rendered view: rgb (H, W, 3) uint8, segm (H, W) uint8 instance ids (255 = nothing)."""
+    """One rendered view: rgb (H, W, 3) uint8, segm (H, W) uint8 instance ids (NO_SEGMENT = nothing)."""
 
     view: str
     rgb: np.ndarray

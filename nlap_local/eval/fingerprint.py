@@ -67,12 +67,10 @@ class Fingerprints:
 
 def describer_options(label: str) -> dict[str, Any]:
     """Every option of the describer a label configures, by name, as JSON values (defaults included)."""
-    import dataclasses
-
     from nlap_local.perception import describer_spec
+    from nlap_local.perception.base import options_of
 
-    made = describer_spec(label).make()
-    return {f.name: getattr(made, f.name) for f in dataclasses.fields(made)}  # type: ignore[arg-type]
+    return options_of(describer_spec(label).make())
 
 
 def fingerprint(settings: Mapping[str, Any]) -> str:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -68,10 +67,11 @@ def describer_spec(name: str, options: dict[str, object] | None = None) -> Descr
                                      f"got {pair!r}.")
             given[key.strip()] = value.strip()
     given.update(options or {})
+    from nlap_local.perception.base import options_of
+
     made = describer(base.strip(), **given)
-    defaults = type(made)()
-    changed = tuple((f.name, getattr(made, f.name)) for f in dataclasses.fields(made)  # type: ignore[arg-type]
-                    if getattr(made, f.name) != getattr(defaults, f.name))
+    defaults = options_of(type(made)())
+    changed = tuple((key, value) for key, value in options_of(made).items() if value != defaults[key])
     return DescriberSpec(DESCRIBERS.canonical(base.strip()), changed)
 
 

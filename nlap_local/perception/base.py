@@ -36,6 +36,11 @@ D = TypeVar("D")
 _TRUE, _FALSE = ("1", "true", "yes", "on"), ("0", "false", "no", "off")
 
 
+def options_of(describer: object) -> dict[str, Any]:
+    """Every option of a configured describer (an options dataclass), by name, defaults included."""
+    return {f.name: getattr(describer, f.name) for f in dataclasses.fields(describer)}  # type: ignore[arg-type]
+
+
 def from_options(cls: type[D], name: str, options: Mapping[str, object]) -> D:
     """An instance of the options dataclass `cls`; strings (from the CLI) are converted to the field's type.
 

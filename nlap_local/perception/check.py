@@ -6,7 +6,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from nlap_local.env.view import FRONT_VIEW
+from nlap_local.env.view import FRONT_VIEW, NO_SEGMENT
 from nlap_local.perception.base import DescriberError
 from nlap_local.perception.description import SPACE_HEIGHT, SPACE_WIDTH, EpisodeDescription, ImageDescription
 from nlap_local.sim.vocab import EXTRA_TEXTURES, SHAPES, TEXTURES
@@ -17,7 +17,6 @@ if TYPE_CHECKING:
     from nlap_local.perception import DescriberSpec
 
 CHECKS = ("privileged", "deterministic", "passive", "well_formed", "pictures", "scene")
-NO_SEGMENT = 255  # the segmentation id of "nothing" in every view (env.view.CameraImage)
 
 
 @dataclass(frozen=True)
