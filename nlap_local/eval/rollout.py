@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from collections.abc import Generator, Iterable, Iterator, Sequence
+from collections.abc import Generator, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from nlap_local.policy.nlap import Planner, PlannerConfig, PlanResult
 from nlap_local.policy.policies import make_policy
+from nlap_local.policy.protocol import Answers
 
 if TYPE_CHECKING:
     import numpy as np
@@ -62,8 +63,7 @@ class EpisodeCell:
     bench: str = "kit"
 
 
-# An episode as a generator: its policy's steps (policy.policies.PolicySteps), returning the EpisodeRun.
-Answers = Sequence["Completion | BaseException"]
+# An episode as a generator: its policy's steps (policy.protocol.PolicySteps), returning the EpisodeRun.
 EpisodeSteps = Generator[tuple[Planner, tuple["GenerationRequest", ...]], Answers, EpisodeRun]
 
 
