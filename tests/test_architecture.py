@@ -24,7 +24,9 @@ ALLOWED = {
     "perception": {"core", "env", "sim", "tasks", "perception"},
     "backends": {"core", "backends"},
     "policy": BELOW_POLICY,
-    "vimabench": {"core", "env", "vimabench"},  # the original VIMA-Bench, reached through a worker process
+    # the original VIMA-Bench, reached through a worker process; the task ids' public facts and the vocabulary
+    # come from the re-creation's tables
+    "vimabench": {"core", "env", "sim", "tasks", "vimabench"},
     "eval": BELOW_POLICY | {"eval", "vimabench"},
     "benchmarks": BELOW_POLICY | {"eval", "vimabench", "benchmarks"},
     "cli": BELOW_POLICY | {"eval", "vimabench", "benchmarks", "cli"},
@@ -40,7 +42,7 @@ LIGHT = [
     "nlap_local.eval.store", "nlap_local.eval.stats", "nlap_local.eval.paper", "nlap_local.eval.figure_data",
     "nlap_local.env", "nlap_local.env.actions", "nlap_local.env.view", "nlap_local.env.privileged",
     "nlap_local.env.source", "nlap_local.benchmarks", "nlap_local.eval.benches", "nlap_local.vimabench.client",
-    "nlap_local.vimabench.oracle",
+    "nlap_local.vimabench.oracle", "nlap_local.vimabench.bench", "nlap_local.vimabench.episode",
 ]
 
 
@@ -199,7 +201,8 @@ def test_cycle_guard_catches_a_cycle(tmp_path: Path) -> None:
 
 
 def test_pybullet_is_imported_only_through_sim_bullet() -> None:
-    """Its C module prints a build-time banner on import; `nlap_local.sim.bullet` keeps it off the terminal."""
+    """Its C module prints a build-time banner on import; `nlap_local.sim.bullet` keeps it off the terminal. The
+    original VIMA-Bench's worker imports it in that environment's process, whose stdout it redirects itself."""
     direct = []
     for path in modules():
         for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
@@ -207,7 +210,7 @@ def test_pybullet_is_imported_only_through_sim_bullet() -> None:
                 [node.module] if isinstance(node, ast.ImportFrom) and node.module else [])
             if any(n.split(".")[0] == "pybullet" for n in names):
                 direct.append(str(path.relative_to(PACKAGE.parent)))
-    assert set(direct) == {"nlap_local/sim/bullet.py"}
+    assert set(direct) == {"nlap_local/sim/bullet.py", "nlap_local/vimabench/worker.py"}
 
 
 # ------------------------------------------------------------------------------------- the agent/benchmark line

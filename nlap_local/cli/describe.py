@@ -19,7 +19,7 @@ from nlap_local.cli.output import emit_json, json_option, option_pairs
                    "sigma (position jitter in LLM units), sigma_rotation (degrees) and base; ground_truth "
                    "takes rotation (true/false/auto).")
 @click.option("--noise-seed", type=int, default=None, help="Seed of the describer's own errors (default: the episode seed).")
-@click.option("--bench", default="kit", show_default=True, help="Episode source (kit: the kit's re-created VIMA-Bench).")
+@click.option("--bench", default="kit", show_default=True, help="Episode source: kit (the kit's re-created VIMA-Bench) or vimabench (the original, after `make vimabench`).")
 @json_option
 def describe(task_name: str, seed: int, level: str | None, describer_name: str, pairs: tuple[str, ...],
              noise_seed: int | None, bench: str, as_json: bool) -> None:

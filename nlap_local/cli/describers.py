@@ -45,7 +45,7 @@ def describers(ctx: click.Context, as_json: bool) -> None:
               help="Comma-separated task ids, numbers or aliases, or 'all'.")
 @click.option("--seeds", type=click.IntRange(1, 1000), default=2, show_default=True,
               help="Seeds per task (0 .. N-1), at the task's first level.")
-@click.option("--bench", default="kit", show_default=True, help="Episode source (kit: the kit's re-created VIMA-Bench).")
+@click.option("--bench", default="kit", show_default=True, help="Episode source: kit (the kit's re-created VIMA-Bench) or vimabench (the original, after `make vimabench`).")
 @json_option
 def check(name: str, pairs: tuple[str, ...], task_names: str, seeds: int, bench: str, as_json: bool) -> None:
     """Run the conformance checks on a describer (a name or a label such as noisy:p_shape=0.2); exit 1 if any

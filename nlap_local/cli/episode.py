@@ -35,7 +35,7 @@ PERFECT_NAMES = (PERFECT, "perfect_text", "perfect")
               help="Describer: a name, or a label with options (noisy:p_shape=0.2).")
 @click.option("--describer-option", "-o", "describer_options", multiple=True, metavar="KEY=VALUE",
               help="An option of the describer, repeatable (noisy: p_texture, p_shape, p_drop, sigma, ...).")
-@click.option("--bench", default="kit", show_default=True, help="Episode source (kit: the kit's re-created VIMA-Bench).")
+@click.option("--bench", default="kit", show_default=True, help="Episode source: kit (the kit's re-created VIMA-Bench) or vimabench (the original, after `make vimabench`).")
 @click.option("--max-tokens", type=click.IntRange(1, 32768), default=None,
               help="Completion token limit (default: the model's catalog [decoding]).")
 @click.option("--temperature", type=click.FloatRange(0), default=None, help="Sampling temperature; 0 is greedy.")

@@ -83,7 +83,7 @@ def _default_out(config: Any) -> Path:
               help="An option for every --describer given (noisy: p_texture, p_shape, p_drop, sigma, "
                    "sigma_rotation, base). Repeatable; for differently configured describers use labels.")
 @click.option("--bench", "benches", multiple=True,
-              help="Episode source: kit (the kit's re-created VIMA-Bench, the default). Repeatable.")
+              help="Episode source: kit (the kit's re-created VIMA-Bench, the default) or vimabench (the original VIMA-Bench, after `make vimabench`). Repeatable.")
 @click.option("--backend", default=None, help="Backend for the models (default: each catalog entry's first).")
 @click.option("--max-tokens", type=click.IntRange(1, 32768), default=None,
               help="Completion token limit (default: each model's catalog [decoding], then the sweep's).")

@@ -86,17 +86,27 @@ def check(task_names: tuple[str, ...], levels: tuple[str, ...], seeds: int, no_s
 @click.option("--episodes", type=click.IntRange(1, 100000), default=100, show_default=True,
               help="Episodes per task and level (seeds SEED .. SEED + EPISODES - 1).")
 @click.option("--seed", type=int, default=0, show_default=True, help="First seed.")
+@click.option("--bench", default="kit", show_default=True,
+              help="Episode source: kit, or vimabench (the original's own oracle, after `make vimabench`).")
 @json_option
-def oracle(task_names: str, level: str, episodes: int, seed: int, as_json: bool) -> None:
+def oracle(task_names: str, level: str, episodes: int, seed: int, bench: str, as_json: bool) -> None:
     """Run the privileged oracle and print its success rate per task and level."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from nlap_local.tasks.oracle_run import plan, run_table
+    from nlap_local.eval.benches import KIT, get_bench
+    from nlap_local.tasks.oracle_run import plan, run_episode, run_table
 
     names = None if task_names.strip().lower() == "all" else [t.strip() for t in task_names.split(",") if t.strip()]
     levels = ["L1", "L2", "L3", "L4"] if level.lower() == "all" else [level.upper()]
-    pairs = plan(names, levels)
+    source = get_bench(bench)
+    if source.name == KIT:
+        pairs, run = plan(names, levels), run_episode
+    else:
+        ids = list(source.task_ids()) if names is None else [source.canonical(t) for t in names]
+        pairs, run = [(t, lv) for lv in levels for t in ids if lv in source.levels(t)], source.run_oracle
+        if not pairs:
+            raise click.UsageError(f"The {source.name} bench evaluates none of these tasks at {', '.join(levels)}.")
     seeds = list(range(seed, seed + episodes))
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
     with Progress(*columns, console=Console(file=sys.stderr), transient=True) as bar:
@@ -105,7 +115,7 @@ def oracle(task_names: str, level: str, episodes: int, seed: int, as_json: bool)
         def tick(ep: object) -> None:
             bar.update(job, advance=1, description=f"oracle {getattr(ep, 'task', '')} {getattr(ep, 'level', '')}")
 
-        tallies = run_table(pairs, seeds, tick)
+        tallies = run_table(pairs, seeds, tick, run)
     records: list[dict[str, Any]] = [{"task": t.task, "level": t.level, "episodes": t.episodes, "successes": t.successes,
                 "success_rate": round(t.rate, 4), "failures": dict(t.reasons.most_common()),
                 "failed_seeds": t.failed_seeds} for t in tallies]

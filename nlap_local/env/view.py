@@ -25,6 +25,21 @@ DEMONSTRATION = "demonstration"  # a definition or demonstration; its objects ar
 ARRANGEMENT = "arrangement"  # a scene or frame: objects of the table, in an arrangement to match or reach
 ROLES = (MOVED, DESTINATION, CONSTRAINT, DEMONSTRATION, ARRANGEMENT)
 NO_SEGMENT = 255  # the segmentation id of "nothing" (no object there) in every CameraImage
+# VIMA's placeholder names say what a picture is for: "base_obj", "bounds", "demo_blicker_obj_1", "before_twist_1".
+DESTINATION_PREFIXES = ("base",)
+CONSTRAINT_PREFIXES = ("bounds", "constraint")
+DEMONSTRATION_PREFIXES = ("demo_", "before_", "after_")
+
+
+def vima_role(name: str, kind: str) -> str:
+    """What a VIMA-Bench prompt picture is for (one of ROLES), read off its placeholder name and kind."""
+    if name.startswith(DEMONSTRATION_PREFIXES):
+        return DEMONSTRATION
+    if kind == OBJECT and name.startswith(DESTINATION_PREFIXES):
+        return DESTINATION
+    if kind == OBJECT and name.startswith(CONSTRAINT_PREFIXES):
+        return CONSTRAINT
+    return MOVED if kind == OBJECT else ARRANGEMENT
 
 
 @dataclass(frozen=True, eq=False)

@@ -7,6 +7,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from nlap_local.eval.benches import KIT
 from nlap_local.eval.stats import mean_of_rates, wilson_interval
 from nlap_local.eval.sweep import BASELINES, NO_CONDITION
 
@@ -15,11 +16,13 @@ CONDITION_ORDER = ("cot", "no_cot", "zero_shot")
 
 @dataclass(frozen=True)
 class Column:
-    """One result column of a report: a model under one condition (baselines have none) and a describer."""
+    """One result column of a report: a model under one condition (baselines have none) and a describer, on
+    one bench (the kit's re-creation unless another is named)."""
 
     model: str
     condition: str
     describer: str
+    bench: str = KIT
 
     @property
     def label(self) -> str:
@@ -29,11 +32,13 @@ class Column:
 
         model = display_name(self.model)  # a file's name, a server model's name: not a 200-character path
         name = model if self.condition == NO_CONDITION else f"{model} {self.condition}{ours}"
-        return name if self.describer == "ground_truth" else f"{name} [{self.describer}]"
+        name = name if self.describer == "ground_truth" else f"{name} [{self.describer}]"
+        return name if self.bench == KIT else f"{name} on {self.bench}"
 
-    def sort_key(self) -> tuple[int, str, int, str]:
+    def sort_key(self) -> tuple[int, str, int, str, int, str]:
         rank = CONDITION_ORDER.index(self.condition) if self.condition in CONDITION_ORDER else len(CONDITION_ORDER)
-        return (int(self.model in BASELINES), self.model, rank, self.condition + self.describer)
+        return (int(self.model in BASELINES), self.model, rank, self.condition + self.describer,
+                int(self.bench != KIT), self.bench)
 
 
 @dataclass
@@ -115,7 +120,8 @@ def aggregate(records: Iterable[Mapping[str, Any]]) -> Results:
     """Group records into Results."""
     results = Results()
     for record in records:
-        column = Column(str(record["model"]), str(record["condition"]), str(record["describer"]))
+        column = Column(str(record["model"]), str(record["condition"]), str(record["describer"]),
+                        str(record.get("bench") or KIT))
         key = (str(record["task"]), str(record["level"]), column)
         results.cells.setdefault(key, Stats()).add(record)
         results.columns.setdefault(column, Stats()).add(record)

@@ -14,6 +14,7 @@ if TYPE_CHECKING:
 KIT = "kit"  # the kit's own re-creation of VIMA-Bench, the default
 BENCHES = LazyRegistry("bench", {
     KIT: "nlap_local.tasks.source:KitBench",
+    "vimabench": "nlap_local.vimabench.bench:VimaBench",  # the original, in its own environment (make vimabench)
 })
 
 

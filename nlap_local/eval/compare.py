@@ -8,6 +8,7 @@ from typing import Any
 
 from nlap_local.core.errors import NlapError
 from nlap_local.eval.aggregate import Column, Results, aggregate
+from nlap_local.eval.benches import KIT
 from nlap_local.eval.report import percent
 from nlap_local.eval.stats import newcombe_difference
 from nlap_local.eval.store import cell_key, record_schema
@@ -74,7 +75,12 @@ def level_means(results: Results, column: Column, levels: Sequence[str]) -> list
 def difference(results: Results, column: Column, other_condition: str) -> str:
     """`column`'s success minus `other_condition`'s for the same model and describer, pooled episodes, in points
     with Newcombe's 95 % interval ("" when that column did not run)."""
-    other = Column(column.model, other_condition, column.describer)
+    return versus(results, column, Column(column.model, other_condition, column.describer, column.bench))
+
+
+def versus(results: Results, column: Column, other: Column) -> str:
+    """`column`'s success minus `other`'s, pooled episodes, in points with Newcombe's 95 % interval ("" when
+    `other` did not run)."""
     if other not in results.columns:
         return ""
     a, b = results.columns[column], results.columns[other]
@@ -97,6 +103,13 @@ def cap_gain(results: Results, column: Column) -> str:
     return difference(results, column, column.condition[len(CAP_PREFIX):])
 
 
+def bench_gain(results: Results, column: Column) -> str:
+    """On a row of another bench (the original VIMA-Bench): it minus the same column on the kit's re-creation."""
+    if column.bench == KIT:
+        return ""
+    return versus(results, column, Column(column.model, column.condition, column.describer, KIT))
+
+
 CLOSED_MODIFIER = "closed"
 
 
@@ -113,24 +126,31 @@ def leaderboard(records: Sequence[dict[str, Any]]) -> Table:
     """One row per model x condition, best overall first."""
     results = aggregate(records)
     levels = sorted({lv for _, lv in results.pairs()})
+    benches = any(column.bench != KIT for column in results.columns)
     rows = []
     for column in results.column_list():
         s = results.columns[column]
         means = level_means(results, column, levels)
         known = [m for m in means if m is not None]
         overall = sum(known) / len(known) if known else 0.0
+        gains = (cot_gain(results, column), cap_gain(results, column), closed_gain(results, column),
+                 *((bench_gain(results, column),) if benches else ()))
         rows.append((overall, (column.label, *("-" if m is None else percent(m) for m in means), percent(overall),
-                               cot_gain(results, column), cap_gain(results, column),
-                               closed_gain(results, column), str(s.n), f"{percent(s.invalid_rate)} %",
+                               *gains, str(s.n), f"{percent(s.invalid_rate)} %",
                                f"{s.tokens_per_second:.1f}" if s.llm_seconds else "-", f"{s.mean(s.seconds):.2f}")))
     rows.sort(key=lambda r: -r[0])
     header = ("model / condition", *(f"{lv} %" for lv in levels), "mean %", "CoT gain (pts, 95 %)",
-              "CaP - NLaP (pts, 95 %)", "closed - open (pts, 95 %)", "episodes",
+              "CaP - NLaP (pts, 95 %)", "closed - open (pts, 95 %)",
+              *(("other bench - kit (pts, 95 %)",) if benches else ()), "episodes",
               "invalid output", "tokens/s", "s/episode")
     note = ("Per level: the unweighted mean of per-task success rates (the paper's average). CoT gain: cot "
             "minus no_cot over all episodes of the model, with Newcombe's hybrid score interval. CaP - NLaP: a "
             "code-as-policies condition (ours) minus its NLaP counterpart (cap-cot minus cot), likewise. closed - open: "
             "a closed-loop condition (ours) minus the same condition in open loop (cot+closed minus cot), likewise.")
+    if benches:
+        note += (" other bench - kit: a column on another bench (the original VIMA-Bench) minus the same model, "
+                 "condition and describer on the kit's re-creation, likewise (different episodes: seeds sample "
+                 "each bench's own).")
     flags = mixing(records)
     if flags:
         note += " Mixed records, compare with care: " + " | ".join(flags)

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from nlap_local.env.actions import PICK_AND_PLACE, Action, StepResult
-from nlap_local.env.view import ARRANGEMENT, CONSTRAINT, DEMONSTRATION, DESTINATION, MOVED, OBJECT, TaskFacts
+from nlap_local.env.view import TaskFacts, vima_role
 from nlap_local.tasks.goals import GoalTracker, distractor_violation, left_workspace
 from nlap_local.tasks.placement import (
     Occupancy,
@@ -40,10 +40,6 @@ if TYPE_CHECKING:
 
 EPISODE_TRIES = 10
 TexturePair = tuple[tuple[str, ...], tuple[str, ...]]  # (dragged, base) textures
-# VIMA's placeholder names say what a picture is for: "base_obj", "bounds", "demo_blicker_obj_1", "before_twist_1".
-DESTINATION_PREFIXES = ("base",)
-CONSTRAINT_PREFIXES = ("bounds", "constraint")
-DEMONSTRATION_PREFIXES = ("demo_", "before_", "after_")
 HOLLOW_BASES = ("frame", "square")
 SPAWN_GAP = 0.002
 START_MARGIN = 0.01  # settling moves objects a few mm
@@ -152,13 +148,7 @@ class Task:
 
     def picture_role(self, name: str, kind: str) -> str:
         """What prompt picture `name` is for (env.view.ROLES), read off VIMA's placeholder names."""
-        if name.startswith(DEMONSTRATION_PREFIXES):
-            return DEMONSTRATION
-        if kind == OBJECT and name.startswith(DESTINATION_PREFIXES):
-            return DESTINATION
-        if kind == OBJECT and name.startswith(CONSTRAINT_PREFIXES):
-            return CONSTRAINT
-        return MOVED if kind == OBJECT else ARRANGEMENT
+        return vima_role(name, kind)
 
     @property
     def step_budget(self) -> int:

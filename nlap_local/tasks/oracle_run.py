@@ -68,13 +68,14 @@ def plan(tasks: Sequence[str] | None, levels: Sequence[str]) -> list[tuple[str, 
 
 
 def run_table(pairs: Iterable[tuple[str, str]], seeds: Sequence[int],
-              on_episode: Callable[[OracleEpisode], None] | None = None) -> list[OracleTally]:
-    """Run the oracle on every pair for every seed."""
+              on_episode: Callable[[OracleEpisode], None] | None = None,
+              run: Callable[[str, str, int], OracleEpisode] = run_episode) -> list[OracleTally]:
+    """Run the oracle (the kit's, or `run`: another bench's) on every pair for every seed."""
     out = []
     for task, level in pairs:
         tally = OracleTally(task, level)
         for seed in seeds:
-            episode = run_episode(task, level, seed)
+            episode = run(task, level, seed)
             tally.add(episode)
             if on_episode:
                 on_episode(episode)

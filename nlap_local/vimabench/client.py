@@ -41,6 +41,11 @@ class Worker:
                                          stdout=subprocess.PIPE, stderr=self._log, text=True, bufsize=1)
         hello = self._read()
         self.numpy = hello.get("numpy")
+        self.source: str = hello.get("source", "")  # sha256 of the original's sources this worker runs
+
+    @property
+    def alive(self) -> bool:
+        return self._process.poll() is None
 
     def call(self, op: str, **args: Any) -> Any:
         """The worker's answer to `op(**args)`; a request it refuses raises VimaBenchError with its reason."""
