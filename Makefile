@@ -80,6 +80,12 @@ golden: $(VENV)/.stamp-dev
 	$(BIN)/python -m nlap_local.eval.describe fixtures/descriptions
 	$(BIN)/python -m nlap_local.tasks.golden fixtures/tasks/golden_episodes.json
 
+# Mutation testing (tests/mutation/): targets.toml says which files are mutated and which tests run against
+# them, equivalent.toml lists the mutants no test can kill. Resumes; FILES=... for some of the files.
+.PHONY: mutation
+mutation: $(VENV)/.stamp-dev
+	nice -n 10 $(BIN)/python -m tests.mutation.run $(FILES)
+
 clean-venv:
 	rm -rf $(VENV) $(VIMA_VENV)
 
