@@ -45,7 +45,7 @@ def bench_all(only: tuple[str, ...], out: Path) -> None:
         raise click.BadParameter(f"unknown benchmark {', '.join(unknown)}; choose from {', '.join(sorted(names))}",
                                  param_hint="--only")
     plan = [(name, args) for name, args in PLAN if not only or name in only]
-    kept = _sections(out) if only and out.is_file() else {}
+    kept = _kept(out, only)
     sections: dict[str, str] = {}
     failed = 0
     for i, (name, args) in enumerate(plan, start=1):
@@ -66,6 +66,13 @@ def bench_all(only: tuple[str, ...], out: Path) -> None:
     note(f"bench all: wrote {out} ({len(plan) - failed} of {len(plan)} benchmarks succeeded)")
     if failed:
         raise SystemExit(1)
+
+
+def _kept(path: Path, only: tuple[str, ...]) -> dict[str, str]:
+    """The sections of an earlier file a run keeps: with --only, every one (its own are replaced as they are
+    measured); without, those other commands wrote (`make mutation`), since every benchmark is rewritten."""
+    found = _sections(path) if path.is_file() else {}
+    return found if only else {command: text for command, text in found.items() if not command.startswith("nlap bench ")}
 
 
 def _sections(path: Path) -> dict[str, str]:

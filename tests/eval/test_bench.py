@@ -127,8 +127,23 @@ def test_bench_all_writes_machine_commands_and_tables(tmp_path: Path) -> None:
     assert re.search(r"_\d+ s; \d{4}-\d\d-\d\d \d\d:\d\d UTC, [\d.]+ \(\w+", sim)  # when and at which revision
     # --only replaces its own section and keeps the others, in `make bench` order
     assert "an earlier fuzz table" in text and text.index("bench sim`") < text.index("bench fuzz`")
+    # a section another command wrote (the mutation run's) stays, after the benchmarks
+    out.write_text(text + "\n## `make mutation`\n\nthe mutation scores\n")
+    again = nlap("bench", "all", "--only", "sim", "--out", str(out))
+    assert again.returncode == 0, again.stderr
+    assert out.read_text().rstrip().endswith("## `make mutation`\n\nthe mutation scores")
     bad = nlap("bench", "all", "--only", "nope")
     assert bad.returncode == 2 and "unknown benchmark nope" in bad.stderr
+
+
+def test_a_full_bench_run_keeps_only_the_sections_other_commands_wrote(tmp_path: Path) -> None:
+    from nlap_local.cli.bench_all import _kept
+
+    out = tmp_path / "B.md"
+    out.write_text("# Benchmarks\n\n## `nlap bench sim`\n\nsim\n\n## `make mutation`\n\nscores\n")
+    assert _kept(out, ()) == {"make mutation": "## `make mutation`\n\nscores\n"}
+    assert sorted(_kept(out, ("fuzz",))) == ["make mutation", "nlap bench sim"]
+    assert _kept(tmp_path / "none.md", ()) == {}
 
 
 def test_markdown_table_escapes_pipes() -> None:

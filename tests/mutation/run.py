@@ -313,6 +313,41 @@ def report(groups: dict[str, Group], results: Sequence[FileResult], stale: Seque
     return "\n".join(lines) + "\n", data
 
 
+def benchmarks_section(data: dict[str, object]) -> str:
+    """The BENCHMARKS.md section (`nlap bench all` keeps sections it did not write): the scores per group and
+    file, the time on this machine, when and at which revision."""
+    rows = ["| group | mutants | killed | timed out | survived | equivalent | score | goal |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for g in data["groups"]:  # type: ignore[attr-defined]
+        total = sum(g[k] for k in ("killed", "timed out", "survived", "equivalent", "not run"))
+        rows.append(f"| {g['title']} | {total} | {g['killed']} | {g['timed out']} | {g['survived']} | "
+                    f"{g['equivalent']} | {_percent(g['score'])} | {_percent(g['goal'])} |")
+    rows += ["", "| file | killed | timed out | survived | equivalent | not run | score |", "|---|---:|---:|---:|---:|---:|---:|"]
+    rows += [f"| `{f['path']}` | {f['killed']} | {f['timed out']} | {f['survived']} | {f['equivalent']} | "
+             f"{f['not run']} | {_percent(f['score'])} |" for f in data["files"]]  # type: ignore[attr-defined]
+    seconds = sum(f["seconds"] for f in data["files"])  # type: ignore[attr-defined]
+    revision = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=ROOT, capture_output=True,
+                              text=True, check=False).stdout.strip() or "unknown"
+    when = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    return ("## `make mutation`\n\nThe mutation score (mutmut; killed and timed-out mutants over all but the "
+            "equivalent ones, docs/testing.md), each file's latest full run on this machine, "
+            f"{os.cpu_count()} cores.\n\n" + "\n".join(rows) +
+            f"\n\n_{seconds:.0f} s of mutation runs in all; {when}, {revision}._\n")
+
+
+def write_section(path: Path, section: str) -> None:
+    """Replace this run's section of a BENCHMARKS.md (or add it at the end), leaving the others as they are."""
+    text = path.read_text() if path.exists() else "# Benchmarks\n"
+    head = section.split("\n", 1)[0]
+    start = text.find(head + "\n")
+    if start < 0:
+        text = text.rstrip("\n") + "\n\n" + section
+    else:
+        end = text.find("\n## `", start + len(head))
+        text = text[:start] + section + ("\n" + text[end + 1:] if end >= 0 else "")
+    path.write_text(text)
+
+
 def failed_goals(data: dict[str, object], groups: dict[str, Group]) -> list[str]:
     return [f"{g['title']}: {_percent(g['score'])} killed, under the goal of {_percent(g['goal'])}"
             for g in data["groups"] if g["score"] is not None and g["score"] < groups[g["group"]].goal]  # type: ignore[union-attr]
@@ -328,6 +363,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--files", type=int, help="with --sample: draw the mutants from this many files, drawn first "
                                                   "(each file's session first runs its tests once)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--benchmarks", type=Path, help="also write the scores as a section of this markdown file "
+                                                        "(BENCHMARKS.md)")
     parser.add_argument("--targets", type=Path, default=TARGETS, help="the file list (default: %(default)s)")
     parser.add_argument("--session", help=argparse.SUPPRESS)
     parser.add_argument("--answer", help=argparse.SUPPRESS)
@@ -372,6 +409,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     (ROOT / OUT / f"{name}.md").write_text(markdown)
     (ROOT / OUT / f"{name}.json").write_text(json.dumps(data, indent=1) + "\n")
     print(markdown)
+    if args.benchmarks and only is None:
+        write_section(args.benchmarks, benchmarks_section(data))
     errors = [f"{r.path}: {r.error.splitlines()[0]}" for r in results if r.error]
     survivors = [f"{r.path}: {m.key}" for r in results for m in r.mutants if m.verdict == "survived"]
     if only is not None:

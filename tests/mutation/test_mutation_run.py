@@ -121,3 +121,16 @@ def test_stale_entries_are_only_judged_on_files_that_ran_completely() -> None:
     assert apply_equivalent([result], {("a.py", "f: k9"): "gone"}) == []
     assert score(tally(result.mutants)) == 1.0
     assert score(tally(_result("not run").mutants)) is None
+
+
+def test_the_benchmarks_section_replaces_only_itself(tmp_path: Path) -> None:
+    from tests.mutation.run import write_section
+
+    path = tmp_path / "B.md"
+    path.write_text("# Benchmarks\n\n## `nlap bench sim`\n\nsim table\n")
+    write_section(path, "## `make mutation`\n\nfirst\n")
+    assert path.read_text() == "# Benchmarks\n\n## `nlap bench sim`\n\nsim table\n\n## `make mutation`\n\nfirst\n"
+    path.write_text(path.read_text() + "\n## `nlap bench fuzz`\n\nfuzz table\n")
+    write_section(path, "## `make mutation`\n\nsecond\n")
+    assert path.read_text() == ("# Benchmarks\n\n## `nlap bench sim`\n\nsim table\n\n## `make mutation`\n\nsecond\n"
+                                "\n## `nlap bench fuzz`\n\nfuzz table\n")

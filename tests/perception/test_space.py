@@ -148,3 +148,20 @@ def test_one_rounding_rule_halves_up_and_clipping_is_separate() -> None:
 
 def test_plan_rotation_is_in_the_half_open_turn() -> None:
     assert [space.plan_rotation(d) for d in (0, 180, 181, -180, 359.6, 540)] == [0, 180, -179, 180, 0, 180]
+
+
+def test_the_reachable_box_in_llm_space() -> None:
+    assert space.reachable_box() == (23, 33, 2033, 743)
+
+
+def test_measured_centroid_heights_scale_with_the_object() -> None:
+    assert centroid_height("bowl", 2.0) == pytest.approx(0.120)
+    assert centroid_height("pan", 0.5) == pytest.approx(0.0145)
+
+
+def test_rotations_fold_into_small_symmetry_periods() -> None:
+    """A shape that repeats every 45 or 60 degrees reports its rotation within that period."""
+    upright = math.pi / 2
+    assert rotation_degrees(upright - math.radians(50), math.pi / 4) == 5
+    assert rotation_degrees(upright - math.radians(70), math.pi / 3) == 10
+    assert rotation_degrees(upright - math.radians(44.6), math.pi / 4) == 0  # rounds up to the full period

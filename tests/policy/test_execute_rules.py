@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import pytest
@@ -79,6 +80,12 @@ def test_a_point_too_far_to_map_is_clamped_into_the_space_first(x: float, y: flo
     point = ex._table_point(x, y)
     inside = action_point(*expect)
     assert (point.x, point.y, point.clipped) == (inside.x, inside.y, True)
+
+
+def test_mapping_a_point_too_far_warns_nothing() -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert ex._table_point(1e300, 1e300).clipped
 
 
 def test_a_mappable_point_is_mapped_as_it_is() -> None:
@@ -162,6 +169,10 @@ def test_the_budget_is_named_when_the_plan_or_the_steps_reach_it() -> None:
     long_plan = ParsedPlan((), (planned(), planned(), planned()))
     outcome = ex.Actuator(view).execute(long_plan, IDS)  # type: ignore[arg-type]
     assert outcome.reason == ex.BUDGET_EXHAUSTED and outcome.detail == "1 of 2 steps used: 'a' left the workspace"
+    view = Scripted([StepResult(False, True, "'a' left the workspace", 1)], budget=2)
+    exact = ParsedPlan((), (planned(), planned()))  # as many actions as the budget, one step used: not the budget
+    outcome = ex.Actuator(view).execute(exact, IDS)  # type: ignore[arg-type]
+    assert outcome == ex.Outcome(False, ex.TASK_CHECK_FAILED, "'a' left the workspace", outcome.steps)
     view = Scripted([going(1)], budget=2)
     outcome = ex.Actuator(view).execute(ParsedPlan((), (planned(),)), IDS)  # type: ignore[arg-type]
     assert outcome == ex.Outcome(False, ex.TASK_CHECK_FAILED, "0 of 1 goals achieved", outcome.steps)

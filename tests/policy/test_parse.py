@@ -57,6 +57,13 @@ def test_the_prefix_mode_reads_the_text_before_the_delimiter_as_reasoning() -> N
     assert plan.reasoning == ("r",) and plan.error is not None and "Additional properties" in plan.error
     assert parse_plan(text(actions=[ACTION]), PREFIX) == ParsedPlan(
         (), (), "no delimiter '=== JSON ===' between reasoning and JSON")
+    assert parse_plan("=== JSON ===" + text(actions=[ACTION]), PREFIX) == ParsedPlan((), (PLANNED,))
+
+
+def test_the_first_delimiter_ends_the_reasoning() -> None:
+    body = text(actions=[ACTION])
+    plan = parse_plan("a=== JSON ===" + body + "=== JSON ===", PREFIX)
+    assert plan == ParsedPlan(("a",), (), f"not valid JSON: Extra data at char {len(body)}")
 
 
 def test_invalid_json_says_what_and_where() -> None:
@@ -109,8 +116,8 @@ def test_the_matching_table_is_read_apart_and_must_be_an_object() -> None:
     assert plan == ParsedPlan(("r",), (PLANNED,), matching=table)
     assert parse_plan(text(matching=[3], actions=[ACTION]), None) == ParsedPlan(
         (), (), "the matching table is not an object")
-    broken = parse_plan(text(matching=table, actions=[]), None)
-    assert broken.matching == table and broken.error is not None
+    assert parse_plan(text(matching=table, actions=[]), None) == ParsedPlan(
+        (), (), "does not match the plan schema at actions: [] should be non-empty", matching=table)
     assert parse_plan(text(matching=None, actions=[ACTION]), None) == ParsedPlan((), (PLANNED,))
 
 
