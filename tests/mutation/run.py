@@ -45,6 +45,7 @@ class Target:
     group: str
     tests: tuple[str, ...]
     functions: tuple[str, ...] = ()
+    deselect: tuple[str, ...] = ()  # node ids of those tests left out (see targets.toml for why)
 
     @property
     def slug(self) -> str:
@@ -72,7 +73,8 @@ class FileResult:
 def load_targets(path: Path = TARGETS) -> tuple[dict[str, Group], list[Target]]:
     data = tomllib.loads(path.read_text())
     groups = {name: Group(name, g["title"], float(g["goal"])) for name, g in data["groups"].items()}
-    targets = [Target(t["path"], t["group"], tuple(t["tests"]), tuple(t.get("functions", ()))) for t in data["files"]]
+    targets = [Target(t["path"], t["group"], tuple(t["tests"]), tuple(t.get("functions", ())),
+                      tuple(t.get("deselect", ()))) for t in data["files"]]
     unknown = {t.group for t in targets} - set(groups)
     if unknown:
         raise ValueError(f"{path}: files name unknown groups {sorted(unknown)}")
@@ -139,7 +141,8 @@ def _configure(target: Target) -> None:
 
     overlay = {"source_paths": ["nlap_local"], "only_mutate": [target.path], "also_copy": list(DATA),
                "pytest_add_cli_args": ["-p", "no:cacheprovider", "-m", "not network", "-W", "ignore"],
-               "pytest_add_cli_args_test_selection": list(target.tests),
+               "pytest_add_cli_args_test_selection": [*target.tests,
+                                                      *(arg for test in target.deselect for arg in ("--deselect", test))],
                "mutants_dir": str(OUT / target.slug)}
     configuration._config_reader = lambda: lambda key, default: overlay.get(key, default)
     configuration.reset_config()

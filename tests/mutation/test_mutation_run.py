@@ -38,8 +38,9 @@ def test_every_target_file_test_and_function_exists(target) -> None:
     """A renamed function or test file would silently leave its mutants out (or untested)."""
     assert (ROOT / target.path).is_file()
     assert target.tests
-    for test in target.tests:
+    for test in (*target.tests, *target.deselect):
         path, _, name = test.partition("::")
+        name = name.partition("[")[0]
         assert (ROOT / path).is_file(), test
         assert not name or name in _functions(ROOT / path), test
     assert set(target.functions) <= _functions(ROOT / target.path)

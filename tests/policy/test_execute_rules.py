@@ -147,8 +147,8 @@ def test_the_first_issue_of_the_first_step_that_met_one_is_the_reason() -> None:
     view = Scripted([going(1), going(2), going(3)])
     plan = ParsedPlan((), (planned(), planned(target=9, end=(1100, -5)), planned(target=8)))
     outcome = ex.Actuator(view).execute(plan, IDS)  # type: ignore[arg-type]
-    assert outcome.reason == ex.OUT_OF_BOUNDS
-    assert outcome.detail == "action 2: out_of_bounds; the episode then: 0 of 1 goals achieved"
+    assert outcome == ex.Outcome(False, ex.OUT_OF_BOUNDS,
+                                 "action 2: out_of_bounds; the episode then: 0 of 1 goals achieved", outcome.steps)
     assert len(outcome.steps) == 3
 
 
@@ -183,12 +183,10 @@ def test_the_budget_is_named_when_the_plan_or_the_steps_reach_it() -> None:
 
 def test_records_and_outcomes_serialize_what_they_hold() -> None:
     view = Scripted([going(1)])
-    record = ex.Actuator(view).act(0, planned(target=9), IDS)  # type: ignore[arg-type]
-    a = record.action
+    record = ex.Actuator(view).act(0, planned(target=9, rotation=10), IDS)  # type: ignore[arg-type]
     assert record.to_dict() == {
-        "index": 0, "planned": planned(target=9).to_dict(), "issues": [ex.UNKNOWN_TARGET],
-        "table": {"from": [round(a.start.x, 4), round(a.start.y, 4)], "to": [round(a.end.x, 4), round(a.end.y, 4)],
-                  "yaw": round(a.end.yaw, 4)},
+        "index": 0, "planned": planned(target=9, rotation=10).to_dict(), "issues": [ex.UNKNOWN_TARGET],
+        "table": {"from": [0.4916, -0.0139], "to": [0.4564, 0.0358], "yaw": -0.1745},
         "moved": [], "type_mismatch": False,
         "result": {"success": False, "failure": False, "reason": "0 of 1 goals achieved", "executed": True}}
     outcome = ex.Outcome(False, ex.UNKNOWN_TARGET, "detail", (record,))
