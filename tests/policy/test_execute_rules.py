@@ -183,10 +183,11 @@ def test_the_budget_is_named_when_the_plan_or_the_steps_reach_it() -> None:
 
 def test_records_and_outcomes_serialize_what_they_hold() -> None:
     view = Scripted([going(1)])
-    record = ex.Actuator(view).act(0, planned(target=9, rotation=10), IDS)  # type: ignore[arg-type]
+    # every table value has a fifth decimal, so the rounding to four shows
+    record = ex.Actuator(view).act(0, planned(target=9, end=(1090, 450), rotation=10), IDS)  # type: ignore[arg-type]
     assert record.to_dict() == {
-        "index": 0, "planned": planned(target=9, rotation=10).to_dict(), "issues": [ex.UNKNOWN_TARGET],
-        "table": {"from": [0.4916, -0.0139], "to": [0.4564, 0.0358], "yaw": -0.1745},
+        "index": 0, "planned": planned(target=9, end=(1090, 450), rotation=10).to_dict(), "issues": [ex.UNKNOWN_TARGET],
+        "table": {"from": [0.4916, -0.0139], "to": [0.4564, 0.0308], "yaw": -0.1745},
         "moved": [], "type_mismatch": False,
         "result": {"success": False, "failure": False, "reason": "0 of 1 goals achieved", "executed": True}}
     outcome = ex.Outcome(False, ex.UNKNOWN_TARGET, "detail", (record,))

@@ -236,6 +236,17 @@ def test_distractor_yaw_is_passed_to_the_rule() -> None:
         False, True, "'a' was put onto distractor 'd'", 1)
 
 
+def test_the_at_end_rule_compares_yaw_where_the_task_does() -> None:
+    goal = (Goal("a", (Target(0.5, 0.0),), rot_eps=0.25, symmetry=2 * math.pi),)
+    # a is at its target; d is out of the target's reach but within eps of a, turned away from it
+    poses = {"a": TablePose(0.5, 0.06, 0.0, 0.0), "d": TablePose(0.5, 0.12, 0.0, 1.0)}
+    at_end = {"distractor_check": "at_end"}
+    assert _judge(_rules(**at_end, distractor_yaw=True), _state(_spec(goal, ("d",))), poses) == StepResult(
+        True, False, "all goals achieved", 1)
+    assert _judge(_rules(**at_end), _state(_spec(goal, ("d",))), poses) == StepResult(
+        False, True, "'a' was put onto distractor 'd'", 1)
+
+
 def test_check_solvable_rejects_a_start_within_the_margin_of_the_rule() -> None:
     goal = (Goal("a", (Target(0.5, 0.0),), eps=EIGHTH),)
     near = dataclasses.replace(_spec(goal, ("d",)), objects=(_object("a", TablePose(0.3, -0.4)),
