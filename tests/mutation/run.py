@@ -21,8 +21,9 @@ ROOT = HERE.parent.parent
 TARGETS = HERE / "targets.toml"
 EQUIVALENT = HERE / "equivalent.toml"
 OUT = Path("runs/mutation")
-# Copied beside each session's package copy: nlap_local.core.paths finds its data folders next to the package.
-DATA = ("prompts", "fixtures", "configs", "models")
+# Copied beside each session's package copy: nlap_local.core.paths finds its data folders next to the package,
+# and some tests read the docs there.
+DATA = ("prompts", "fixtures", "configs", "models", "docs")
 # mutmut's exit-code verdicts folded into the report's four; "not checked" is a mutant a stopped run left.
 VERDICTS = {"killed": "killed", "caught by type check": "killed", "suspicious": "killed", "segfault": "killed",
             "timeout": "timed out", "survived": "survived", "no tests": "survived",
