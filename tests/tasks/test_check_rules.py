@@ -134,6 +134,32 @@ def test_determinism_findings() -> None:
     assert _determinism_problems(sampler, "L2", ()) == [] and sampler.calls == 5  # type: ignore[arg-type]
 
 
+@dataclass
+class OddOne:
+    """A sampler whose episodes are all alike but for one seed's."""
+
+    odd: int
+
+    def sample(self, seed: int, level: str) -> EpisodeSpec:
+        return spec(1 if seed == self.odd else 0)
+
+
+def test_determinism_compares_the_first_seed_with_others_or_seed_0_without_seeds() -> None:
+    assert _determinism_problems(OddOne(odd=0), "L1", (5,)) == [  # type: ignore[arg-type]
+        "five different seeds sampled the same objects"]
+    assert _determinism_problems(OddOne(odd=5), "L1", (5,)) == []  # type: ignore[arg-type]
+    assert _determinism_problems(OddOne(odd=1), "L1", ()) == [  # type: ignore[arg-type]
+        "five different seeds sampled the same objects"]
+    assert _determinism_problems(OddOne(odd=0), "L1", ()) == []  # type: ignore[arg-type]
+
+
+def test_a_task_class_without_a_number_is_a_finding_not_a_crash() -> None:
+    from nlap_local.tasks.base import Task as Base
+
+    numberless = type("Numberless", (Base,), {"id": "rotate", "title": "t", "version": 1, "oracle_max_steps": 1})()
+    assert metadata(numberless) == ["its number should be 2 (its place in the registry)"]
+
+
 class Episode:
     """What _oracle_problems reads of a built episode: its verdict and the oracle's actions."""
 
@@ -203,6 +229,26 @@ def test_check_task_runs_each_check_per_level_and_seed() -> None:
         ("metadata", "L4", None, False)]
     assert report.results[-1].detail == "the task does not exist at L4 (its levels: L1, L2, L3)"
     assert report.results[0].detail == f"its number should be {TASK_IDS.index('rotate') + 1} (its place in the registry)"
+
+
+class Recorded(Rotate):
+    """rotate, recording the seeds it is sampled with."""
+
+    def __init__(self) -> None:
+        self.seeds: list[int] = []
+
+    def sample(self, seed: int, level: str) -> EpisodeSpec:
+        self.seeds.append(seed)
+        return super().sample(seed, level)
+
+
+def test_check_task_samples_each_seed_and_goes_on_past_an_unknown_level() -> None:
+    task = Recorded()
+    report = check_task(task, levels=["L9", "L1"], seeds=(3, 7), simulate=False)
+    assert [(r.check, r.level, r.seed) for r in report.results] == [
+        ("metadata", None, None), ("metadata", "L9", None), ("deterministic", "L1", None),
+        ("prompt", "L1", 3), ("prompt", "L1", 7)]
+    assert task.seeds[-2:] == [3, 7]  # after the determinism check's own samples
 
 
 def test_check_task_by_name_checks_every_level_and_skips_the_simulator_when_asked() -> None:
