@@ -20,7 +20,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 TARGETS = HERE / "targets.toml"
 EQUIVALENT = HERE / "equivalent.toml"
-OUT = Path("runs/mutation")
+OUT = Path(os.environ.get("NLAP_MUTATION_OUT", "runs/mutation"))  # the sessions, their logs and the report
 # Copied beside each session's package copy: nlap_local.core.paths finds its data folders next to the package,
 # and some tests read the docs there.
 DATA = ("prompts", "fixtures", "configs", "models", "docs")

@@ -106,6 +106,8 @@ def test_a_well_formed_spec_has_no_prompt_finding() -> None:
     ({"goals": (Goal("a", (Target(of="b"), Target(of="ghost"), Target(0.5, 0.0))),)},
      ["a goal of 'a' refers to 'ghost', which is not in the episode"]),
     ({"distractors": ("b", "ghost", "spook")}, ["distractors ['ghost', 'spook'] are not in the episode"]),
+    ({"distractors": ("a", "b")}, []),
+    ({"prompt": prompt("Put {a} into {b} {", *spec().prompt.assets)}, ["a brace outside a placeholder"]),
 ])
 def test_each_prompt_rule_names_what_is_wrong(changes: dict[str, Any], findings: list[str]) -> None:
     assert _prompt_problems(spec(**changes)) == findings
@@ -158,6 +160,8 @@ def test_a_task_class_without_a_number_is_a_finding_not_a_crash() -> None:
 
     numberless = type("Numberless", (Base,), {"id": "rotate", "title": "t", "version": 1, "oracle_max_steps": 1})()
     assert metadata(numberless) == ["its number should be 2 (its place in the registry)"]
+    bare = type("Bare", (Base,), {"id": "rotate", "number": 2, "oracle_max_steps": 1})()  # no title, no version
+    assert metadata(bare) == ["it has no title", "its version must be an integer >= 1, not None"]
 
 
 class Episode:
