@@ -203,3 +203,57 @@ def test_an_anchored_plan_starts_where_objects_are_and_ends_at_the_nearest_allow
     assert anchored_plan(plan, replace(RULES, anchor="none"), None) == plan
     blocked = replace(RULES, centres=((1, 100, 200), (2, 300, 400), (3, 700, 310)))
     assert anchored_plan((pnp(3, (0, 0), (42, 43)),), blocked, None) == (pnp(3, (700, 310), (42, 43)),)
+
+
+def test_rules_for_an_episode_carry_the_facts_and_the_closed_loops_memory() -> None:
+    from nlap_local.policy.plan_rules import table_pictures
+    from nlap_local.tasks import get_task
+    from tests.policy.helpers import load_fixture
+
+    description, budget = load_fixture("follow_motion")
+    facts = replace(get_task("follow_motion").facts, moves_unnamed=True, places_unnamed=True)
+    rules = PlanRules.for_episode(description, facts, budget, anchor="id", matching="first", reasoning="prefix",
+                                  min_actions=0, seen=((1, 2),), put=((3, 4, 5),))
+    assert (rules.prefix_chars, rules.min_actions, rules.seen, rules.put) == (1200, 0, ((1, 2),), ((3, 4, 5),))
+    assert (rules.moves_unnamed, rules.places_unnamed, rules.step_budget) == (True, True, budget)
+    assert rules.pictures == table_pictures(description)
+    assert [(p.name, p.role) for p in rules.pictures] == [
+        ("dragged_obj", MOVED), ("frame_0", "arrangement"), ("frame_1", "arrangement"), ("frame_2", "arrangement")]
+    frames = {(o.position.x, o.position.y) for image in description.prompt_images if image.kind == "scene"
+              for o in image.objects}
+    assert rules.places == tuple(sorted(frames))
+    assert PlanRules.for_episode(description, facts, budget, anchor="id", matching="first",
+                                 reasoning="field", prefix_chars=300).prefix_chars == 300
+    twist, budget = load_fixture("twist")  # demonstrations only: no pictures, no places
+    rules = PlanRules.for_episode(twist, get_task("twist").facts, budget, anchor="id", matching="first",
+                                  reasoning="field")
+    assert rules.pictures == () and rules.places == ()
+    both = replace(twist, prompt_images=(*twist.prompt_images, *description.prompt_images))
+    assert table_pictures(both) == table_pictures(description)
+
+
+def test_the_constraint_carries_the_reasoning_prefix_and_its_name() -> None:
+    prefix = replace(RULES, reasoning="prefix", prefix_chars=321, delimiter="###")
+    constraint = prefix.constraint()
+    assert constraint.reasoning is not None
+    assert (constraint.reasoning.delimiter, constraint.reasoning.max_chars) == ("###", 321)
+    assert constraint.name == "action_plan" and constraint.staging is prefix
+    assert RULES.constraint().reasoning is None and RULES.refine('{"reasoning": ["r"], "actions": [' + json.dumps(
+        pnp(1, (100, 200), (300, 400))))
+
+
+def test_the_prefix_mode_reads_after_the_first_delimiter_even_at_the_start() -> None:
+    prefix = replace(RULES, reasoning="prefix")
+    one = json.dumps(pnp(1, (1, 2), (3, 4)))
+    assert prefix.written(prefix.delimiter + '{"actions": [' + one + "]}") == (None, (json.loads(one),))
+    assert RULES.written('{"reasoning": [' + one + ", ") == (None, ())  # items of another open list are no actions
+    twice = "r" + prefix.delimiter + '{"actions": [' + one + "]}" + prefix.delimiter + '{"actions": []}'
+    assert prefix.written(twice) == (None, (json.loads(one),))
+
+
+def test_an_anchored_plan_ends_at_a_place_the_table_allows() -> None:
+    matching = replace(RULES, matching="first")
+    table = {"dragged_obj": 1, "base_obj": 2}
+    # object 3's centre is nearest, but the table sends the dragged object to its base or a shown place
+    assert anchored_plan((pnp(1, (0, 0), (480, 590)),), matching, table) == (pnp(1, (100, 200), (300, 400)),)
+    assert anchored_plan((pnp(1, (0, 0), (480, 590)),), matching, None) == (pnp(1, (100, 200), (500, 600)),)
