@@ -104,6 +104,8 @@ def test_walks_count_parts_and_stop_past_the_node_limit() -> None:
 def test_walks_stop_at_the_depth_limit() -> None:
     b = budget(max_depth=3)
     b._measure([[[1]]])
+    b._measure({("k", ("k",)): 1})  # a dict's keys and values are one level down, as a list's items
+    b._measure({"k": [[1]]})
     _raises(lambda: b._measure([[[[1]]]]), "limit_depth", "a value nested deeper than 3 (or a cycle)")
     _raises(lambda: b._measure({"k": {"k": {"k": {}}}}), "limit_depth", "a value nested deeper than 3 (or a cycle)")
     _raises(lambda: b._measure({("k", ("k", ("k",))): 1}), "limit_depth", "a value nested deeper than 3 (or a cycle)")
@@ -144,4 +146,14 @@ def test_an_export_charges_what_it_makes() -> None:
     _raises(lambda: budget(max_alloc_bytes=100)._export([[1], [2]]), "limit_memory",
             "allocated more than 100 bytes (estimated)")
     deep = budget(max_depth=2)
+    assert deep._export([[1]]) == [[1]] and deep._export({"k": {"j": 1}}) == {"k": {"j": 1}}
     _raises(lambda: deep._export([[[1]]]), "limit_depth", "a value nested deeper than 2 (or a cycle)")
+    assert budget(max_depth=3)._export([[[1], (2,)]]) == [[[1], (2,)]]
+
+
+def test_an_export_counts_a_dicts_keys_and_values() -> None:
+    b = budget()
+    b._export({"a": 1, "b": 2})
+    assert b.nodes == 5  # the dict, two keys, two values
+    b._export({(1, 2): 3})
+    assert b.nodes == 5  # the dict, its key and value, the key's two items
