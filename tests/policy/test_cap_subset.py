@@ -56,21 +56,32 @@ def test_parse_accepts_bytes_of_every_kind_and_a_bom() -> None:
         assert ast.dump(parse(source, SMALL)) == ast.dump(ast.parse("x = 1"))
     assert parse(b"x = 12345", Limits(max_source_bytes=9)) is not None  # exactly the limit
     assert parse("x = 12345", Limits(max_source_bytes=9)) is not None
-    with pytest.raises(Reject, match=r"^source must be str or bytes, not int$"):
+    with pytest.raises(Reject, match=r"^source must be str or bytes, not int$") as caught:
         parse(7, SMALL)  # type: ignore[arg-type]
+    assert caught.value.rule == "encoding"
 
 
 def test_parse_names_numbers_past_pythons_limit_and_parser_depth() -> None:
     with pytest.raises(Reject) as caught:
         parse("x = " + "1" * 5000, DEFAULT_LIMITS)
     assert caught.value.rule == "limit_int" and caught.value.message.startswith("Exceeds the limit (4300 digits)")
+    assert caught.value.line == 1
     with pytest.raises(Reject) as caught:
-        parse("x = " + "(" * 250 + ")" * 250, DEFAULT_LIMITS)
-    assert (caught.value.rule, caught.value.message) == ("too_deep", "too many nested parentheses")
+        parse("x = 1\nx = " + "(" * 250 + ")" * 250, DEFAULT_LIMITS)
+    assert (caught.value.rule, caught.value.message, caught.value.line) == ("too_deep", "too many nested parentheses", 2)
     deep = "".join(" " * i + "if answer:\n" for i in range(101)) + " " * 101 + "pass\n"
     with pytest.raises(Reject) as caught:
         parse(deep, Limits(max_source_bytes=100_000))
     assert (caught.value.rule, caught.value.message) == ("too_deep", "too many levels of indentation")
+
+
+def test_a_source_too_deep_for_the_parser_itself_is_too_deep() -> None:
+    roomy = Limits(max_source_bytes=1_000_000)
+    for source in ("1" + "+1" * 200_000, "-" * 200_000 + "1"):  # RecursionError, MemoryError inside ast.parse
+        with pytest.raises(Reject) as caught:
+            parse(source, roomy)
+        assert (caught.value.rule, caught.value.message, caught.value.line) == (
+            "too_deep", "source nested too deeply to parse", None)
 
 
 def test_depth_counts_statements_and_expressions_up_to_the_limit() -> None:
@@ -116,6 +127,7 @@ def test_what_is_outside_the_subset_is_named(source: str, expected: tuple[str, s
     ("__x__ = 1", ("dunder", "name '__x__': names with double underscores are not allowed", 1)),
     ("x = __builtins__", ("dunder", "name '__builtins__': names with double underscores are not allowed", 1)),
     ("_x = 1", ("private", "name '_x': names starting with an underscore are not allowed", 1)),
+    ("__x = 1", ("private", "name '__x': names starting with an underscore are not allowed", 1)),
     ("x = objects._fields", ("private", "attribute '_fields': names starting with an underscore are not allowed", 1)),
     ("x = objects._", ("private", "attribute '_': names starting with an underscore are not allowed", 1)),
     ("_p(1)", ("private", "function '_p': names starting with an underscore are not allowed", 1)),
@@ -127,11 +139,12 @@ def test_hidden_names_are_refused_with_what_they_name(source: str, expected: tup
 
 
 def test_a_lone_underscore_is_an_ordinary_name() -> None:
-    check("for _ in objects:\n    x = _")
+    check("for _ in objects:\n    x = _\nx__ = 1")
 
 
 @pytest.mark.parametrize(("source", "expected"), [
     ("len = 1", ("reserved_name", "cannot assign to the function name 'len'", 1)),
+    ("(a,\n len) = objects", ("reserved_name", "cannot assign to the function name 'len'", 2)),
     ("x = 1\npick_place, y = objects", ("reserved_name", "cannot assign to the function name 'pick_place'", 2)),
     ("for zip in objects:\n    pass", ("reserved_name", "cannot assign to the function name 'zip'", 1)),
     ("x = [1]\nx[0:1] = [2]", ("assign_target", "cannot assign to a slice", 2)),
@@ -208,6 +221,7 @@ def test_break_and_continue_belong_in_a_loop() -> None:
     assert refusal("break") == ("syntax", "'break' outside a loop", 1)
     assert refusal("if answer:\n    continue") == ("syntax", "'continue' outside a loop", 2)
     check("for i in objects:\n    if i:\n        continue\n    break\nif answer:\n    pass\nelse:\n    pass")
+    check("for i in objects:\n    if i:\n        pass\n    else:\n        break")
 
 
 def test_a_repeated_keyword_is_refused() -> None:
