@@ -367,6 +367,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--files", type=int, help="with --sample: draw the mutants from this many files, drawn first "
                                                   "(each file's session first runs its tests once)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--report-only", action="store_true", help="write the report from the saved results "
+                                                                 "without running anything")
     parser.add_argument("--benchmarks", type=Path, help="also write the scores as a section of this markdown file "
                                                         "(BENCHMARKS.md)")
     parser.add_argument("--targets", type=Path, default=TARGETS, help="the file list (default: %(default)s)")
@@ -395,7 +397,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"mutation: {args.sample} mutants of {len(only)} files, seed {args.seed}", flush=True)
         chosen = [t for t in chosen if t.path in only]
     results = []
-    for target in chosen:
+    for target in [] if args.report_only else chosen:
         began = time.monotonic()
         print(f"mutation: {target.path}", flush=True)
         answer = run_file(target, args.jobs, only[target.path] if only is not None else None)
