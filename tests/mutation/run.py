@@ -149,13 +149,27 @@ def _configure(target: Target) -> None:
     configuration.reset_config()
 
 
-def _generate(jobs: int) -> None:
+def _repair(folder: Path, target: Target) -> None:
+    """A run killed while mutmut wrote a file's verdicts leaves them torn (mutmut reads that as none, silently):
+    that file's mutants are generated and tested again."""
+    meta = folder / (target.path + ".meta")
+    try:
+        json.loads(meta.read_text())
+    except FileNotFoundError:
+        return
+    except ValueError:
+        meta.unlink()
+        (folder / target.path).unlink(missing_ok=True)
+
+
+def _generate(jobs: int, target: Target) -> None:
     from mutmut import __main__ as mm
     from mutmut.mutation.trampoline import set_mutant_under_test
 
     set_mutant_under_test("mutant_generation")
     mm.config()
     os.makedirs(mm.get_mutants_dir(), exist_ok=True)
+    _repair(Path(mm.get_mutants_dir()), target)
     mm.copy_src_dir()
     mm.copy_also_copy_files()
     mm.setup_source_paths()
@@ -181,11 +195,13 @@ def session(target: Target, jobs: int, only: Sequence[str] | None, list_only: bo
 
     log = io.StringIO()
     with contextlib.redirect_stdout(log):
-        _generate(jobs)
+        _generate(jobs, target)
         if not list_only:  # mutmut's own bookkeeping: a changed test list or test file resets the verdicts it touches
             mm.collect_or_load_stats(mm.get_mutant_runner(jobs), mutants_caught_by_type_checker={},
                                      apply_config_invalidation=True)
     verdicts = _verdicts(target)
+    if not verdicts:
+        return {"mutants": [], "names": [], "error": f"no mutants of {', '.join(target.functions) or 'any function'}"}
     if list_only:
         return {"names": sorted(verdicts)}
     todo = list(only) if only is not None else [n for n, v in verdicts.items() if v == "not run"]

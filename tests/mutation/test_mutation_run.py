@@ -135,3 +135,19 @@ def test_the_benchmarks_section_replaces_only_itself(tmp_path: Path) -> None:
     write_section(path, "## `make mutation`\n\nsecond\n")
     assert path.read_text() == ("# Benchmarks\n\n## `nlap bench sim`\n\nsim table\n\n## `make mutation`\n\nsecond\n"
                                 "\n## `nlap bench fuzz`\n\nfuzz table\n")
+
+
+def test_a_torn_verdict_file_is_started_again(tmp_path: Path) -> None:
+    from tests.mutation.run import Target, _repair
+
+    target = Target("pkg/mod.py", "plan", ("tests/t.py",))
+    (tmp_path / "pkg").mkdir()
+    meta, mutated = tmp_path / "pkg" / "mod.py.meta", tmp_path / "pkg" / "mod.py"
+    mutated.write_text("x = 1\n")
+    meta.write_text('{"exit_code_by_key": {}}')
+    _repair(tmp_path, target)
+    assert meta.exists() and mutated.exists()
+    meta.write_text('{"exit_code_by_key": {"a": 1')  # killed mid-write
+    _repair(tmp_path, target)
+    assert not meta.exists() and not mutated.exists()
+    _repair(tmp_path, target)  # nothing there: nothing to do

@@ -149,6 +149,9 @@ def test_an_export_charges_what_it_makes() -> None:
     assert deep._export([[1]]) == [[1]] and deep._export({"k": {"j": 1}}) == {"k": {"j": 1}}
     _raises(lambda: deep._export([[[1]]]), "limit_depth", "a value nested deeper than 2 (or a cycle)")
     assert budget(max_depth=3)._export([[[1], (2,)]]) == [[[1], (2,)]]
+    assert budget(max_depth=3)._export({(1, (2,)): [[3]]}) == {(1, (2,)): [[3]]}  # keys and values one level down
+    _raises(lambda: deep._export({(1, (2,)): 0}), "limit_depth", "a value nested deeper than 2 (or a cycle)")
+    _raises(lambda: deep._export({"k": [[1]]}), "limit_depth", "a value nested deeper than 2 (or a cycle)")
 
 
 def test_an_export_counts_a_dicts_keys_and_values() -> None:
