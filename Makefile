@@ -23,7 +23,7 @@ VIMA_TOOLS := setuptools==65.5.0 wheel==0.38.4
 VIMA_DEPS  := numpy==1.26.4 pybullet torch==2.13.0 kornia opencv-python-headless transforms3d einops dm-tree \
               imageio psutil omegaconf importlib_resources matplotlib
 
-.PHONY: help test reproduce-small reproduce lint bench golden clean-venv vimabench
+.PHONY: help test reproduce-small reproduce lint bench golden clean-venv vimabench describer
 
 help:
 	@echo "make reproduce-small  set up, fetch Qwen2.5-Coder-0.5B, run the small reproduction (SMALL_MODEL=... for another)"
@@ -31,6 +31,7 @@ help:
 	@echo "make lint             ruff + mypy"
 	@echo "make bench            run every benchmark and write BENCHMARKS.md"
 	@echo "make golden           regenerate the golden files in fixtures/ (review the diff)"
+	@echo "make describer        train the learned describer's weights (deterministic, ~10 min on 2 cores)"
 	@echo "make vimabench        the original VIMA-Bench in .venv-vimabench (VIMABENCH=PATH of a checkout)"
 
 $(BIN)/python:
@@ -94,3 +95,8 @@ $(VIMA_VENV)/.stamp:
 	echo "$(abspath $(VIMABENCH))" > "$$($(VIMA_VENV)/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/vimabench.pth"
 	$(VIMA_VENV)/bin/python -c "import vima_bench" > /dev/null
 	@touch $@
+
+# The learned describer's weights (nlap_local/perception/weights/): renders of seeds no evaluation uses,
+# a fixed training seed; the same machine gives the same file. Review the card's held-out accuracy.
+describer: $(VENV)/.stamp-dev
+	$(BIN)/nlap describers train

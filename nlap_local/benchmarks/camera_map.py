@@ -41,7 +41,7 @@ def measure_episode(bench_name: str, task: str, level: str, seed: int, into: Map
     """Map every visible workspace object's front mask centroid to the table and compare with its pose."""
     from nlap_local.env.view import FRONT_VIEW
     from nlap_local.eval.benches import get_bench
-    from nlap_local.perception.ground_truth import mask_of
+    from nlap_local.perception.segments import mask_of
     from nlap_local.perception.space import in_space, object_to_table, pixel_to_space
 
     with get_bench(bench_name).open(task, level, seed) as opened:

@@ -76,3 +76,30 @@ def check(name: str, pairs: tuple[str, ...], task_names: str, seeds: int, bench:
                    rows, justify={"passed": "right"})
     if not report.ok:
         raise click.exceptions.Exit(1)
+
+
+@describers.command("train")
+@click.option("--out", type=click.Path(dir_okay=False), default=None,
+              help="Where to write the weights (their card goes beside them as .json); default: the shipped ones.")
+@click.option("--epochs", type=click.IntRange(1, 200), default=None, help="Training epochs (default: the recorded setting).")
+@click.option("--bench", default="kit", show_default=True, help="The bench whose renders and labels train it.")
+def train(out: str | None, epochs: int | None, bench: str) -> None:
+    """Train the learned describer on renders of seeds no evaluation, example or test uses (deterministic).
+
+    Renders every task at every level it exists at, crops every object of every prompt picture and of the
+    workspace, fits the CNN with a fixed seed and writes the weights with their sha256, the command, the
+    seeds and the held-out accuracy. About 10 minutes on 2 cores.
+    """
+    from pathlib import Path
+
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.eval.describer_training import COMMAND, EPOCHS
+    from nlap_local.eval.describer_training import train as fit
+    from nlap_local.perception.learned import WEIGHTS
+
+    command = COMMAND + (f" --epochs {epochs}" if epochs is not None else "") + (
+        f" --bench {bench}" if bench != "kit" else "")
+    card = fit(get_bench(bench), Path(out) if out else WEIGHTS, epochs=epochs or EPOCHS, command=command)
+    accuracy = card["heldout_accuracy"]
+    click.echo(f"wrote {out or WEIGHTS} (sha256 {card['sha256'][:16]}...), held-out shape "
+               f"{accuracy['all']['shape']:.1%}, texture {accuracy['all']['texture']:.1%}")

@@ -8,13 +8,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
-from nlap_local.perception.ground_truth import (
-    Numbering,
-    Subject,
-    describe_image,
-    listing_rng,
-    mask_of,
-)
+from nlap_local.perception.ground_truth import Subject, describe_image
+from nlap_local.perception.segments import Numbering, listing_rng, mask_of
 from nlap_local.perception.space import object_to_table, space_to_pixel
 from nlap_local.tasks import get_task
 from nlap_local.tasks.spec import ObjectSpec, TablePose
