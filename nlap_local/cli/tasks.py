@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -94,14 +95,16 @@ def oracle(task_names: str, level: str, episodes: int, seed: int, bench: str, as
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from nlap_local.env.source import OracleEpisode
     from nlap_local.eval.benches import KIT, get_bench
     from nlap_local.tasks.oracle_run import plan, run_episode, run_table
 
     names = None if task_names.strip().lower() == "all" else [t.strip() for t in task_names.split(",") if t.strip()]
     levels = ["L1", "L2", "L3", "L4"] if level.lower() == "all" else [level.upper()]
     source = get_bench(bench)
+    run: Callable[[str, str, int], OracleEpisode] = run_episode
     if source.name == KIT:
-        pairs, run = plan(names, levels), run_episode
+        pairs = plan(names, levels)
     else:
         ids = list(source.task_ids()) if names is None else [source.canonical(t) for t in names]
         pairs, run = [(t, lv) for lv in levels for t in ids if lv in source.levels(t)], source.run_oracle
