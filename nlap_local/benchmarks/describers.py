@@ -49,12 +49,14 @@ class Measurement:
     images: int = 0
     aligned: int = 0  # same objects, same centres and sizes, same listing order as ground truth
     episodes: int = 0
-    seconds: float = 0.0
+    seconds: float = 0.0  # describing, less rendering the current views (the bench's cost, not the describer's)
+    render_seconds: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         objects = sum(t.objects for t in self.groups.values())
         return {"episodes": self.episodes, "images": self.images, "images_aligned_with_ground_truth": self.aligned,
                 "ms_per_object": round(1000 * self.seconds / max(objects, 1), 2),
+                "render_ms_per_episode": round(1000 * self.render_seconds / max(self.episodes, 1), 1),
                 **{name: tally.to_dict() for name, tally in self.groups.items()}}
 
 
@@ -98,8 +100,12 @@ def measure(describer: str, seeds: Sequence[int], tasks: Sequence[str] | None = 
                     truth = describe(opened.view, privileged=opened.privileged)
                     describe(opened.view, describer)  # warm: loading the weights is not per object
                     started = time.perf_counter()
+                    opened.view.observe()
+                    rendered = time.perf_counter()
                     read = describe(opened.view, describer)
-                    out.seconds += time.perf_counter() - started
+                    done = time.perf_counter()
+                    out.render_seconds += rendered - started
+                    out.seconds += max(0.0, (done - rendered) - (rendered - started))
                 pairs = [*zip(truth.prompt_images, read.prompt_images, strict=True),
                          (truth.environment, read.environment)]
                 for k, (t, r) in enumerate(pairs):
@@ -131,7 +137,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         return
     print(f"{args.describer} on seeds {seeds.start}-{seeds.stop - 1} of every task and level: {result['episodes']} "
           f"episodes, {result['images_aligned_with_ground_truth']}/{result['images']} images aligned with ground "
-          f"truth, {result['ms_per_object']} ms per object\n")
+          f"truth, {result['ms_per_object']} ms per object (besides rendering the current views: "
+          f"{result['render_ms_per_episode']} ms per episode)\n")
     print("| objects | n | shape | texture | rotation within 15 (n) |\n| --- | --- | --- | --- | --- |")
     for name in ("prompt", "scene"):
         g = result[name]

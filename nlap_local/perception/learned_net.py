@@ -118,8 +118,13 @@ def read(model: CropNet, shapes: list[str], textures: list[str], crops: Crops) -
     """The network's reading of every crop (batch inference, no gradients)."""
     if not len(crops):
         return []
-    with torch.inference_mode():
-        shape_logits, texture_logits, turns = model(*as_tensors(crops))
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # a picture's few crops: waking a thread pool on busy cores cost 8x (measured)
+    try:
+        with torch.inference_mode():
+            shape_logits, texture_logits, turns = model(*as_tensors(crops))
+    finally:
+        torch.set_num_threads(threads)
     out = []
     for s, t, turn in zip(shape_logits.argmax(1).tolist(), texture_logits.argmax(1).tolist(), turns.tolist(),
                           strict=True):
