@@ -257,3 +257,36 @@ def test_an_anchored_plan_ends_at_a_place_the_table_allows() -> None:
     # object 3's centre is nearest, but the table sends the dragged object to its base or a shown place
     assert anchored_plan((pnp(1, (0, 0), (480, 590)),), matching, table) == (pnp(1, (100, 200), (300, 400)),)
     assert anchored_plan((pnp(1, (0, 0), (480, 590)),), matching, None) == (pnp(1, (100, 200), (500, 600)),)
+
+
+def test_the_whole_plan_schema_of_an_episode() -> None:
+    from nlap_local.policy.schema import PlanLimits, action_schema
+
+    steps = RULES.schema(None, ())["properties"]["reasoning"]
+    assert RULES.schema(None, ()) == {
+        "type": "object", "properties": {"reasoning": steps, "actions": {
+            "type": "array", "prefixItems": [RULES._action_item(None, ())],
+            "items": action_schema(PlanLimits((1, 2, 3), 3)), "minItems": 1, "maxItems": 3}},
+        "required": ["reasoning", "actions"], "additionalProperties": False}
+
+
+def test_free_coordinates_offer_one_branch_per_primitive() -> None:
+    ids = {"enum": [1, 2, 3]}
+    assert replace(RULES, anchor="none")._action_item(None, ()) == {"anyOf": [
+        pr._action("pick_and_place", ids, pr._free(), pr._free()), pr._action("sweep", ids, pr._free(), pr._free())]}
+
+
+def test_point_first_orders_each_anchored_branch_and_an_undescribed_object_starts_anywhere() -> None:
+    point = replace(RULES, anchor="point", scene_ids=(1, 2, 3, 4))
+    branches = point._action_item(None, ())["anyOf"]
+    assert [list(b["properties"]) for b in branches[:4]] == [
+        ["action_type", "from", "target_object_id", "rotation", "to"]] * 4
+    assert branches[3]["properties"]["target_object_id"] == {"enum": [4]}
+    assert branches[3]["properties"]["from"] == pr._free()  # 4 has no described centre
+
+
+def test_the_table_and_moves_unnamed_decide_the_targets_among_more_objects() -> None:
+    four = replace(RULES, matching="first", scene_ids=(1, 2, 3, 4))
+    assert four.allowed(TABLE, four.positions(()))[0] == [1, 3]  # 4 is neither named nor a base
+    unnamed = replace(four, moves_unnamed=True)
+    assert unnamed.allowed({"dragged_obj": 1, "base_obj": 2}, unnamed.positions(()))[0] == [1, 3, 4]
