@@ -373,24 +373,30 @@ def failed_goals(data: dict[str, object], groups: dict[str, Group]) -> list[str]
             for g in data["groups"] if g["score"] is not None and g["score"] < groups[g["group"]].goal]  # type: ignore[union-attr]
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("files", nargs="*", help="only these files of targets.toml (default: all); resumes")
-    parser.add_argument("--group", action="append", default=[], help="only the files of this group")
-    parser.add_argument("--jobs", type=int, default=2, help="mutants tested at once")
-    parser.add_argument("--sample", type=int, help="CI: run this many mutants drawn with --seed, anew each time, "
+def parser() -> argparse.ArgumentParser:
+    """The command line of `make mutation` and of CI's sample."""
+    cli = argparse.ArgumentParser(description=__doc__)
+    cli.add_argument("files", nargs="*", help="only these files of targets.toml (default: all); resumes")
+    cli.add_argument("--group", action="append", default=[], help="only the files of this group")
+    cli.add_argument("--jobs", type=int, default=2, help="mutants tested at once")
+    cli.add_argument("--sample", type=int, help="CI: run this many mutants drawn with --seed, anew each time, "
                                                    "and fail on a survivor that is not on the equivalent list")
-    parser.add_argument("--files", type=int, help="with --sample: draw the mutants from this many files, drawn first "
+    cli.add_argument("--files", type=int, dest="sample_files", help="with --sample: draw the mutants from this many files, drawn first "
                                                   "(each file's session first runs its tests once)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--report-only", action="store_true", help="write the report from the saved results "
+    cli.add_argument("--seed", type=int, default=0)
+    cli.add_argument("--report-only", action="store_true", help="write the report from the saved results "
                                                                  "without running anything")
-    parser.add_argument("--benchmarks", type=Path, help="also write the scores as a section of this markdown file "
+    cli.add_argument("--benchmarks", type=Path, help="also write the scores as a section of this markdown file "
                                                         "(BENCHMARKS.md)")
-    parser.add_argument("--targets", type=Path, default=TARGETS, help="the file list (default: %(default)s)")
-    parser.add_argument("--session", help=argparse.SUPPRESS)
-    parser.add_argument("--answer", help=argparse.SUPPRESS)
-    args = parser.parse_args(argv)
+    cli.add_argument("--targets", type=Path, default=TARGETS, help="the file list (default: %(default)s)")
+    cli.add_argument("--session", help=argparse.SUPPRESS)
+    cli.add_argument("--answer", help=argparse.SUPPRESS)
+    return cli
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    cli = parser()
+    args = cli.parse_args(argv)
     if args.session:
         request = json.loads(args.session)
         answer = session(Target(**{k: tuple(v) if isinstance(v, list) else v for k, v in request["target"].items()}),
@@ -403,13 +409,13 @@ def main(argv: Sequence[str] | None = None) -> int:
               (not args.group or t.group in args.group)]
     missing = set(args.files) - {t.path for t in targets}
     if missing:
-        parser.error(f"not in {args.targets}: {', '.join(sorted(missing))}")
+        cli.error(f"not in {args.targets}: {', '.join(sorted(missing))}")
     command = " ".join(["python -m tests.mutation.run", *(argv if argv is not None else sys.argv[1:])])
     start = time.monotonic()
     only: dict[str, list[str]] | None = None
     if args.sample is not None:
         names = {t.path: run_file(t, args.jobs, list_only=True).get("names", []) for t in chosen}
-        only = sample(names, args.sample, args.seed, args.files)
+        only = sample(names, args.sample, args.seed, args.sample_files)
         print(f"mutation: {args.sample} mutants of {len(only)} files, seed {args.seed}", flush=True)
         chosen = [t for t in chosen if t.path in only]
     results = []

@@ -151,3 +151,12 @@ def test_a_torn_verdict_file_is_started_again(tmp_path: Path) -> None:
     _repair(tmp_path, target)
     assert not meta.exists() and not mutated.exists()
     _repair(tmp_path, target)  # nothing there: nothing to do
+
+
+def test_the_command_line_keeps_files_and_the_sample_apart() -> None:
+    from tests.mutation.run import parser
+
+    ci = parser().parse_args(["--sample", "30", "--files", "3", "--seed", "7"])
+    assert (ci.files, ci.sample, ci.sample_files, ci.seed) == ([], 30, 3, 7)
+    one = parser().parse_args(["nlap_local/policy/parse.py", "--sample", "5"])
+    assert (one.files, one.sample, one.sample_files) == (["nlap_local/policy/parse.py"], 5, None)
