@@ -290,3 +290,9 @@ def test_the_table_and_moves_unnamed_decide_the_targets_among_more_objects() -> 
     assert four.allowed(TABLE, four.positions(()))[0] == [1, 3]  # 4 is neither named nor a base
     unnamed = replace(four, moves_unnamed=True)
     assert unnamed.allowed({"dragged_obj": 1, "base_obj": 2}, unnamed.positions(()))[0] == [1, 3, 4]
+
+
+def test_the_next_action_follows_the_written_table() -> None:
+    matching = replace(RULES, matching="first")
+    item = matching.schema(TABLE, ())["properties"]["actions"]["prefixItems"][-1]
+    assert item == matching._action_item(TABLE, ()) != matching._action_item(None, ())
