@@ -81,10 +81,11 @@ golden: $(VENV)/.stamp-dev
 	$(BIN)/python -m nlap_local.tasks.golden fixtures/tasks/golden_episodes.json
 
 # Mutation testing (tests/mutation/): targets.toml says which files are mutated and which tests run against
-# them, equivalent.toml lists the mutants no test can kill. Resumes; FILES=... for some of the files.
+# them, equivalent.toml lists the mutants no test can kill. Resumes; FILES=... for some of the files. Writes
+# runs/mutation/report.md and the scores into BENCHMARKS.md (its own section, which `make bench` keeps).
 .PHONY: mutation
 mutation: $(VENV)/.stamp-dev
-	nice -n 10 $(BIN)/python -m tests.mutation.run $(FILES)
+	nice -n 10 $(BIN)/python -m tests.mutation.run --benchmarks BENCHMARKS.md $(FILES)
 
 clean-venv:
 	rm -rf $(VENV) $(VIMA_VENV)

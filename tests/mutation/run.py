@@ -350,9 +350,10 @@ def benchmarks_section(data: dict[str, object]) -> str:
                               text=True, check=False).stdout.strip() or "unknown"
     when = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     return ("## `make mutation`\n\nThe mutation score (mutmut; killed and timed-out mutants over all but the "
-            "equivalent ones, docs/testing.md), each file's latest full run on this machine, "
+            "equivalent ones, [docs/testing.md](docs/testing.md)), each file's latest full run on this machine, "
             f"{os.cpu_count()} cores.\n\n" + "\n".join(rows) +
-            f"\n\n_{seconds:.0f} s of mutation runs in all; {when}, {revision}._\n")
+            f"\n\n_{seconds:.0f} s in the latest run of each file (a resumed run tests only what changed); "
+            f"{when}, {revision}._\n")
 
 
 def write_section(path: Path, section: str) -> None:
