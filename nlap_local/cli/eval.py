@@ -118,6 +118,11 @@ def _default_out(config: Any) -> Path:
                    "outage, not a model result); their new records replace the old ones.")
 @click.option("--report/--no-report", "make_report", default=True, show_default=True,
               help="Write report.md, results.csv, plots and report.html at the end.")
+@click.option("--dry-run", is_flag=True,
+              help="Print what the sweep would run and its ETA, then stop: nothing runs, nothing is written. The "
+                   "ETA counts the episodes not yet recorded in the run folder, each at the pace of the folder's own "
+                   "records of its model and condition, else at a measured pace (docs/eval.md); a real run prints "
+                   "the same before its first episode and updates it as episodes finish.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @json_option
 def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str, ...], levels: tuple[str, ...],
@@ -127,8 +132,8 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
                  max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
                  sampling_seed: int | None, parallel: int | None, n_ctx: int | None, workers: int | None,
                  executor: str | None, address: str | None, transcripts: bool | None, gifs: bool | None,
-                 out: Path | None, rerun_changed: bool, retry_errors: bool, make_report: bool, quiet: bool,
-                 as_json: bool) -> None:
+                 out: Path | None, rerun_changed: bool, retry_errors: bool, make_report: bool, dry_run: bool,
+                 quiet: bool, as_json: bool) -> None:
     """Run a sweep: benches x tasks x levels x episodes x models x conditions x describers, resumable.
 
     Every finished episode is appended to RUN/records.jsonl at once; Ctrl-C or a kill loses nothing, and
@@ -138,8 +143,13 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
 
     A model is a catalog id or a reference: `--model ~/models/my.Q4_K_M.gguf`, `--model
     openai:http://127.0.0.1:8080/v1#qwen2.5-7b`, `--model ollama/llama3.1` (docs/backends.md).
+
+    Before the first episode it prints the ETA of the episodes not yet recorded, each model and condition at
+    the run's own pace where its records suffice, else at a measured one, with the source; `--dry-run` prints
+    only that (docs/eval.md, "How long a sweep takes").
     """
-    from nlap_local.eval.run import run_sweep
+    from nlap_local.eval.estimate import clock
+    from nlap_local.eval.run import plan_sweep, run_sweep
 
     flags = {"tasks": _split(tasks), "levels": _split(levels), "episodes": episodes, "first_seed": first_seed,
              "models": _split(models), "conditions": _split(conditions),
@@ -150,15 +160,24 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
              "gifs": gifs}
     config, run_dir = _config(config_path, resume, flags)
     run_dir = run_dir or out or _default_out(config)
+    if dry_run:
+        plan = plan_sweep(config, run_dir, rerun_changed=rerun_changed, retry_errors=retry_errors)
+        if as_json:
+            emit_json({"run": str(run_dir), **plan.to_dict()})
+        else:
+            click.echo("\n".join(f"eval: {line}" for line in plan.lines()))
+        return
     result = run_sweep(config, run_dir, progress=not quiet, rerun_changed=rerun_changed, retry_errors=retry_errors)
     summary: dict[str, Any] = {"run": str(run_dir), "episodes": result.total, "ran": result.ran,
                                "skipped": result.skipped, "rerun_changed": result.rerun_changed,
                                "retried": result.retried,
-                               "seconds": round(result.seconds, 1)}
+                               "seconds": round(result.seconds, 1), "eta_at_start_seconds":
+                                   None if result.planned_seconds is None else round(result.planned_seconds, 1)}
     again = "".join(f" ({n} of them again, {why})" for n, why in ((result.rerun_changed, "their settings had changed"),
                                                                 (result.retried, "their model server had failed")) if n)
+    eta = f" (ETA at the start {clock(result.planned_seconds)})" if result.ran and result.planned_seconds is not None else ""
     click.echo(f"eval: {result.ran} episodes run{again}, {result.skipped} already done, {result.total} in the "
-               f"sweep; {result.seconds / 60:.1f} min. Records: {run_dir / 'records.jsonl'}", err=True)
+               f"sweep; {clock(result.seconds)}{eta}. Records: {run_dir / 'records.jsonl'}", err=True)
     summary.update(_costs(run_dir, config))
     if summary["prompt_tokens"]:
         click.echo(f"eval: prompt tokens evaluated {summary['prompt_tokens_evaluated']:,} of "

@@ -7,37 +7,38 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
+from nlap_local.eval.estimate import BASELINE, Key, Pacer, Plan, clock, key_of
+
 
 class Tally:
-    """Running counts over the records finished in this session (resumed ones count toward done only)."""
+    """Running counts over the records finished in this session (resumed ones count toward done only), and
+    the ETA of the rest at `pacer`'s paces, which take in each finished record."""
 
-    def __init__(self, total: int, done: int, todo_by_kind: Mapping[str, int] | None = None,
-                 parallel: int = 1) -> None:
+    def __init__(self, total: int, done: int, todo: Mapping[Key, int], pacer: Pacer) -> None:
         self.total, self.done, self.resumed = total, done, done
-        # K model episodes in flight: each record's seconds are its own time in flight, K of them overlap
-        self.parallel = parallel
+        self.pacer = pacer
+        self.todo = dict(todo)
         self.successes = self.finished = 0
         self.tokens = 0
         self.llm_seconds = 0.0
         self.started = time.perf_counter()
-        # "model" and "baseline" episodes differ by 100x in cost: the ETA paces each kind on its own
-        self.todo = dict(todo_by_kind or {"episode": total - done})
-        self.spent: dict[str, float] = {}
         self.count: dict[str, int] = {}
         self.wins: dict[str, int] = {}
 
-    def add(self, record: Mapping[str, Any], kind: str = "episode") -> None:
+    def add(self, record: Mapping[str, Any]) -> None:
+        key = key_of(record["model"], record["condition"])
+        kind = "baseline" if key == BASELINE else "model"
         self.done += 1
         self.finished += 1
-        self.todo[kind] = max(0, self.todo.get(kind, 0) - 1)
-        share = 1 / self.parallel if kind == "model" else 1.0
-        self.spent[kind] = self.spent.get(kind, 0.0) + share * float((record.get("seconds") or {}).get("total", 0.0))
+        self.todo[key] = max(0, self.todo.get(key, 0) - 1)
+        self.pacer.add(record)
         self.count[kind] = self.count.get(kind, 0) + 1
         self.wins[kind] = self.wins.get(kind, 0) + bool(record.get("success"))
         self.successes += bool(record.get("success"))
         seconds = record.get("seconds") or {}
         if record.get("completion_tokens") and (seconds.get("prefill", 0) + seconds.get("decode", 0)) > 0:
             self.tokens += int(record["completion_tokens"])
+            share = 1 / self.pacer.overlap(key)
             self.llm_seconds += share * (float(seconds.get("prefill", 0)) + float(seconds.get("decode", 0)))
 
     @property
@@ -58,20 +59,26 @@ class Tally:
         parts = [f"{kind} {100 * self.wins[kind] / n:.0f} % of {n}" for kind, n in sorted(self.count.items()) if n]
         return ", ".join(parts) or "-"
 
+    def plan(self) -> Plan:
+        return Plan(self.total, self.done, {k: n for k, n in self.todo.items() if n},
+                    {k: self.pacer.pace(k) for k, n in self.todo.items() if n}, self.pacer.parallel,
+                    self.pacer.workers)
+
     def eta(self) -> float | None:
-        """Seconds left at this session's pace per kind of episode; None while a kind left has no pace yet."""
-        left = 0.0
-        for kind, todo in self.todo.items():
-            if todo and not self.count.get(kind):
-                return None
-            if todo:
-                left += self.spent[kind] / self.count[kind] * todo
-        return left
+        """Seconds left; None while some episodes left have no pace at all."""
+        return self.plan().seconds
+
+    def eta_text(self) -> str:
+        """The ETA, marked while any of it rests on earlier measurements rather than this run's episodes."""
+        plan = self.plan()
+        if plan.seconds is None:
+            return "?"
+        earlier = any(p is not None and not p.this_run for p in plan.paces.values())
+        return clock(plan.seconds) + (" (earlier measurements)" if earlier else "")
 
     def line(self) -> str:
-        eta = self.eta()
         return (f"{self.done}/{self.total} episodes; success {self.success_text()}; "
-                f"{self.tokens_per_second:.1f} tok/s; ETA {_clock(eta) if eta is not None else '?'}")
+                f"{self.tokens_per_second:.1f} tok/s; ETA {self.eta_text()}")
 
 
 class SweepBar:
@@ -95,13 +102,11 @@ class SweepBar:
                                                  info="")
         return self
 
-    def update(self, record: Mapping[str, Any], kind: str = "episode") -> None:
-        self.tally.add(record, kind)
+    def update(self, record: Mapping[str, Any]) -> None:
+        self.tally.add(record)
         if self._progress is not None:
             t = self.tally
-            eta = t.eta()
-            info = (f"ETA {_clock(eta) if eta is not None else '?'}  {t.tokens_per_second:.1f} tok/s  "
-                    f"success {t.success_text()}")
+            info = f"ETA {t.eta_text()}  {t.tokens_per_second:.1f} tok/s  success {t.success_text()}"
             self._progress.update(self._task, completed=t.done, info=info)
         elif self.enabled and (time.perf_counter() - self._last >= self.every or self.tally.done == self.tally.total):
             self._last = time.perf_counter()
@@ -118,7 +123,3 @@ class SweepBar:
         if self._progress is not None:
             self._progress.stop()
 
-
-def _clock(seconds: float) -> str:
-    seconds = round(seconds)
-    return f"{seconds // 3600}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"

@@ -10,9 +10,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from nlap_local.core.errors import NlapError
+from nlap_local.eval.estimate import Pacer, Plan, plan_for
 from nlap_local.eval.progress import SweepBar, Tally
 from nlap_local.eval.store import RecordStore, StoreError, cell_key
-from nlap_local.eval.sweep import BASELINES, Cell, SweepConfig, cells
+from nlap_local.eval.sweep import Cell, SweepConfig, cells
 from nlap_local.policy.execute import BACKEND_ERROR
 
 if TYPE_CHECKING:
@@ -47,6 +48,7 @@ class SweepResult:
     backend_failures: int = 0  # episodes of this invocation whose model server failed (reason backend_error)
     rerun_changed: int = 0  # finished cells run again because their settings had changed (--rerun-changed)
     retried: int = 0  # finished cells run again because their model server had failed them (--retry-errors)
+    planned_seconds: float | None = None  # the ETA before the first episode (None: no pace for some of them)
 
 
 def store_for(run_dir: Path) -> RecordStore:
@@ -138,29 +140,47 @@ def run_sweep(config: SweepConfig, run_dir: Path, *, progress: bool = True,
         return _run_locked(config, run_dir, progress, on_record, factory, rerun_changed, retry_errors)
 
 
+def plan_sweep(config: SweepConfig, run_dir: Path, *, rerun_changed: bool = False,
+               retry_errors: bool = False) -> Plan:
+    """What `run_sweep` with the same arguments would run in `run_dir` now, and its ETA; runs and writes
+    nothing (a resume it would refuse is refused here too)."""
+    store = store_for(run_dir)
+    records = store.load(repair=False).records if store.path.is_file() else []
+    todo, _, _ = _todo(config, run_dir, records, rerun_changed, retry_errors)
+    return plan_for(Pacer(config, records), len(cells(config)), todo)
+
+
+def _todo(config: SweepConfig, run_dir: Path, records: Sequence[Mapping[str, Any]], rerun_changed: bool,
+          retry_errors: bool) -> tuple[list[Cell], set[tuple[str, ...]], set[tuple[str, ...]]]:
+    """The cells to run, in run order, with the keys of those run again for changed settings and for a
+    failed server; a resume whose settings changed is refused unless `rerun_changed`."""
+    changed = changed_cells(config, records)
+    if changed and not rerun_changed:
+        raise _refuse_changed(run_dir, changed)
+    redo = {cell.key for cell, _ in changed}
+    wanted = {cell.key for cell in cells(config)}
+    retry = {cell_key(r) for r in records if r.get("reason") == BACKEND_ERROR} & wanted if retry_errors \
+        else set()
+    done = {cell_key(r) for r in records} - redo - retry
+    return [c for c in cells(config) if c.key not in done], redo, retry
+
+
 def _run_locked(config: SweepConfig, run_dir: Path, progress: bool,
                 on_record: Callable[[Mapping[str, Any]], None] | None, factory: Callable[[str], Backend] | None,
                 rerun_changed: bool, retry_errors: bool) -> SweepResult:
     import time
 
     store = store_for(run_dir)
-    loaded = store.load(repair=False) if store.path.is_file() else None
-    changed = changed_cells(config, loaded.records) if loaded else []
-    if changed and not rerun_changed:
-        raise _refuse_changed(run_dir, changed)
+    before = store.load(repair=False).records if store.path.is_file() else ()
+    todo, redo, retry = _todo(config, run_dir, before, rerun_changed, retry_errors)  # refused before any write
     _write_config(run_dir, config)
-    loaded = store.load()
-    redo = {cell.key for cell, _ in changed}
-    wanted = {cell.key for cell in cells(config)}
-    retry = {cell_key(r) for r in loaded.records if r.get("reason") == BACKEND_ERROR} & wanted if retry_errors \
-        else set()
-    done = {cell_key(r) for r in loaded.records} - redo - retry
-    todo = [c for c in cells(config) if c.key not in done]
+    loaded = store.load()  # the same records; a torn last line is cut off now
     if factory is None and config.executor == "local":  # a factory (tests) supplies its own backends; on Ray
         _check_models(config, todo)  # each node's actor checks its own files
     total = len(cells(config))
-    kinds = {"baseline": sum(c.is_baseline for c in todo), "model": sum(not c.is_baseline for c in todo)}
-    tally = Tally(total, total - len(todo), kinds, parallel=config.parallel)
+    pacer = Pacer(config, loaded.records)
+    plan = plan_for(pacer, total, todo)
+    tally = Tally(total, plan.done, plan.todo, pacer)
     clock = time.perf_counter()
     failures = 0
     with SweepBar(tally, enabled=progress) as bar:
@@ -170,11 +190,13 @@ def _run_locked(config: SweepConfig, run_dir: Path, progress: bool,
             bar.note(f"eval: resuming {run_dir}: {tally.done} of {total} episodes already done")
         if retry:
             bar.note(f"eval: running again {len(retry)} episode(s) whose model server failed them (--retry-errors)")
+        for line in plan.lines():
+            bar.note(f"eval: {line}")
         try:
             for record in _records(config, run_dir, todo, factory, bar.note):
                 store.append(record)
                 failures += record.get("reason") == BACKEND_ERROR
-                bar.update(record, "baseline" if record["model"] in BASELINES else "model")
+                bar.update(record)
                 if on_record:
                     on_record(record)
         except KeyboardInterrupt:
@@ -183,7 +205,7 @@ def _run_locked(config: SweepConfig, run_dir: Path, progress: bool,
                 f"{store.path}.", hint="Run the same command again (or `nlap eval --resume "
                 f"{run_dir}`) to resume where it stopped.") from None
     return SweepResult(run_dir, total, total - len(todo), tally.finished, loaded.torn_tail_bytes,
-                       time.perf_counter() - clock, failures, len(redo), len(retry - redo))
+                       time.perf_counter() - clock, failures, len(redo), len(retry - redo), plan.seconds)
 
 
 def _records(config: SweepConfig, run_dir: Path, todo: list[Cell], factory: Callable[[str], Backend] | None,
