@@ -2,7 +2,10 @@
 PYTHON ?= python3.11
 VENV   ?= .venv
 BIN    := $(VENV)/bin
-MODEL  ?= smollm2-135m-instruct-q4_1
+# reproduce's model: the catalog model that solved the most episodes per hour on 2 cores, and K (episodes in
+# flight, --parallel) at its fastest measured (docs/results.md, "make reproduce"); configs/reproduce.toml agrees
+MODEL    ?= qwen2.5-coder-0.5b-instruct-q4_k_m
+PARALLEL ?= 8
 # reproduce-small's model: the catalog model that solves the most episodes in its budget (docs/results.md)
 SMALL_MODEL ?= qwen2.5-coder-0.5b-instruct-q4_k_m
 # llama-cpp-python builds from source; skipping the multimodal (llava) part halves the build, and
@@ -27,6 +30,7 @@ VIMA_DEPS  := numpy==1.26.4 pybullet torch==2.13.0 kornia opencv-python-headless
 
 help:
 	@echo "make reproduce-small  set up, fetch Qwen2.5-Coder-0.5B, run the small reproduction (SMALL_MODEL=... for another)"
+	@echo "make reproduce        the paper's protocol, 30 episodes per task, about 3 hours on 2 cores (MODEL=..., PARALLEL=K)"
 	@echo "make test             set up the dev environment and run the tests"
 	@echo "make lint             ruff + mypy"
 	@echo "make bench            run every benchmark and write BENCHMARKS.md"
@@ -56,12 +60,13 @@ reproduce-small: $(VENV)/.stamp-run
 	$(BIN)/nlap eval --config configs/reproduce-small.toml --model $(SMALL_MODEL) --model oracle --model perfect-text \
 		--out runs/reproduce-small
 
-# The paper's protocol (configs/reproduce.toml): 30 episodes per task; hours on 2 cores. Rerunning resumes.
+# The paper's protocol (configs/reproduce.toml): 30 episodes per task, hours on 2 cores; `nlap eval` prints
+# its ETA before the first episode and updates it as episodes finish. Rerunning resumes.
 reproduce: $(VENV)/.stamp-run
 	$(BIN)/nlap models pull $(MODEL)
 	$(BIN)/nlap models verify $(MODEL)
 	$(BIN)/nlap eval --config configs/reproduce.toml --model $(MODEL) --model oracle --model perfect-text \
-		--model random --out runs/reproduce
+		--model random --parallel $(PARALLEL) --out runs/reproduce
 
 lint: $(VENV)/.stamp-dev
 	$(BIN)/ruff check nlap_local tests
@@ -70,8 +75,8 @@ lint: $(VENV)/.stamp-dev
 # Every benchmark, one after another, into BENCHMARKS.md (tables, exact commands, the machine); ~25 min,
 # plus about 40 min for throughput (its results are kept in runs/bench-throughput and reused: delete it to re-measure).
 bench: $(VENV)/.stamp-dev
-	$(BIN)/nlap models pull $(MODEL)
-	$(BIN)/nlap models pull qwen2.5-coder-0.5b-instruct-q4_k_m qwen2.5-coder-1.5b-instruct-q4_k_m
+	$(BIN)/nlap models pull smollm2-135m-instruct-q4_1 qwen2.5-coder-0.5b-instruct-q4_k_m \
+		qwen2.5-coder-1.5b-instruct-q4_k_m
 	$(BIN)/nlap bench all --out BENCHMARKS.md $(foreach b,$(BENCHES),--only $(b))
 
 # The golden files (the describers' texts; every task's version and episodes): regenerate after a
