@@ -2,8 +2,8 @@
 PYTHON ?= python3.11
 VENV   ?= .venv
 BIN    := $(VENV)/bin
-# reproduce's model: the catalog model that solved the most episodes per hour here, and K (episodes in
-# flight, --parallel) at its fastest measured (docs/results.md, "Why this default"); configs/reproduce.toml agrees
+# reproduce's model: the catalog model that solved the most episodes per hour on 2 cores, and K (episodes in
+# flight, --parallel) at its fastest measured (docs/results.md, "make reproduce"); configs/reproduce.toml agrees
 MODEL    ?= qwen2.5-coder-0.5b-instruct-q4_k_m
 PARALLEL ?= 8
 # reproduce-small's model: the catalog model that solves the most episodes in its budget (docs/results.md)
@@ -26,16 +26,15 @@ VIMA_TOOLS := setuptools==65.5.0 wheel==0.38.4
 VIMA_DEPS  := numpy==1.26.4 pybullet torch==2.13.0 kornia opencv-python-headless transforms3d einops dm-tree \
               imageio psutil omegaconf importlib_resources matplotlib
 
-.PHONY: help test reproduce-small reproduce lint bench golden clean-venv vimabench describer
+.PHONY: help test reproduce-small reproduce lint bench golden clean-venv vimabench
 
 help:
 	@echo "make reproduce-small  set up, fetch Qwen2.5-Coder-0.5B, run the small reproduction (SMALL_MODEL=... for another)"
-	@echo "make reproduce        the paper's protocol, 30 episodes per task, about 3 hours here (MODEL=..., PARALLEL=K)"
+	@echo "make reproduce        the paper's protocol, 30 episodes per task, about 3 hours on 2 cores (MODEL=..., PARALLEL=K)"
 	@echo "make test             set up the dev environment and run the tests"
 	@echo "make lint             ruff + mypy"
 	@echo "make bench            run every benchmark and write BENCHMARKS.md"
 	@echo "make golden           regenerate the golden files in fixtures/ (review the diff)"
-	@echo "make describer        train the learned describer's weights (deterministic, ~10 min on 2 cores)"
 	@echo "make vimabench        the original VIMA-Bench in .venv-vimabench (VIMABENCH=PATH of a checkout)"
 
 $(BIN)/python:
@@ -86,13 +85,6 @@ golden: $(VENV)/.stamp-dev
 	$(BIN)/python -m nlap_local.eval.describe fixtures/descriptions
 	$(BIN)/python -m nlap_local.tasks.golden fixtures/tasks/golden_episodes.json
 
-# Mutation testing (tests/mutation/): targets.toml says which files are mutated and which tests run against
-# them, equivalent.toml lists the mutants no test can kill. Resumes; FILES=... for some of the files. Writes
-# runs/mutation/report.md and the scores into BENCHMARKS.md (its own section, which `make bench` keeps).
-.PHONY: mutation
-mutation: $(VENV)/.stamp-dev
-	nice -n 10 $(BIN)/python -m tests.mutation.run --benchmarks BENCHMARKS.md $(FILES)
-
 clean-venv:
 	rm -rf $(VENV) $(VIMA_VENV)
 
@@ -107,8 +99,3 @@ $(VIMA_VENV)/.stamp:
 	echo "$(abspath $(VIMABENCH))" > "$$($(VIMA_VENV)/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/vimabench.pth"
 	$(VIMA_VENV)/bin/python -c "import vima_bench" > /dev/null
 	@touch $@
-
-# The learned describer's weights (nlap_local/perception/weights/): renders of seeds no evaluation uses,
-# a fixed training seed; the same machine gives the same file. Review the card's held-out accuracy.
-describer: $(VENV)/.stamp-dev
-	$(BIN)/nlap describers train
