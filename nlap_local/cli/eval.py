@@ -139,7 +139,7 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
     Every finished episode is appended to RUN/records.jsonl at once; Ctrl-C or a kill loses nothing, and
     the same command (or `nlap eval --resume RUN`) skips what is done. Example:
 
-      nlap eval --tasks paper --episodes 30 --model smollm2-135m-instruct-q4_1 --condition cot --condition no_cot
+      nlap eval --tasks paper --episodes 30 --model qwen2.5-coder-0.5b-instruct-q4_k_m --condition cot --parallel 8
 
     A model is a catalog id or a reference: `--model ~/models/my.Q4_K_M.gguf`, `--model
     openai:http://127.0.0.1:8080/v1#qwen2.5-7b`, `--model ollama/llama3.1` (docs/backends.md).

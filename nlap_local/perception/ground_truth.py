@@ -2,29 +2,21 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from nlap_local.env.view import ARRANGEMENT, FRONT_VIEW
 from nlap_local.perception.base import DescriberError
 from nlap_local.perception.description import EpisodeDescription, ImageDescription, ObjectDescription
-from nlap_local.perception.segments import (
-    ENVIRONMENT,
-    Numbering,
-    listing_order,
-    listing_rng,
-    mask_of,
-    prompt_order,
-    symmetry_of,
-)
+from nlap_local.perception.segments import Numbering, describe_pictures, listing_order, mask_of, symmetry_of
 from nlap_local.perception.space import rotation_degrees
 
 if TYPE_CHECKING:
     import numpy as np
 
     from nlap_local.env.privileged import ObjectLabel, Privileged
-    from nlap_local.env.view import EpisodeView
+    from nlap_local.env.view import CameraImage, EpisodeView
 
 
 @dataclass(frozen=True)
@@ -77,18 +69,14 @@ class GroundTruth:
             raise DescriberError(f"The ground-truth describer reads the benchmark's labels, and the "
                                  f"'{view.bench}' bench offers none for this episode.",
                                  hint="Use a describer that reads pictures, or a bench with privileged access.")
+        labels = privileged
+
+        def read(name: str, kind: str, views: Mapping[str, CameraImage], ids: Numbering, rng: np.random.Generator,
+                 *, with_yaw: bool, scene_bodies: bool, role: str) -> ImageDescription:
+            found = labels.scene_labels() if scene_bodies else labels.picture_labels(name)
+            subjects = [Subject(segm, label, label.yaw if with_yaw else None) for segm, label in found.items()]
+            return describe_image(name, kind, views[FRONT_VIEW].segm, subjects, ids, rng=rng,
+                                  scene_bodies=scene_bodies, role=role)
+
         with_yaw = view.facts.rotates if self.rotation is None else self.rotation
-        rng = listing_rng(view.seed)
-        ids = Numbering()
-        images = []
-        for picture in prompt_order(view.prompt.pictures):
-            scene = picture.kind == "scene"
-            subjects = [Subject(segm, label, label.yaw if with_yaw and scene else None)
-                        for segm, label in privileged.picture_labels(picture.name).items()]
-            images.append(describe_image(picture.name, picture.kind, picture.views[FRONT_VIEW].segm, subjects, ids,
-                                         rng=rng, role=picture.role))
-        subjects = [Subject(segm, label, label.yaw if with_yaw else None)
-                    for segm, label in privileged.scene_labels().items()]
-        front = view.observe((FRONT_VIEW,))[FRONT_VIEW].segm
-        environment = describe_image(ENVIRONMENT, "scene", front, subjects, ids, rng=rng, scene_bodies=True)
-        return EpisodeDescription(view.prompt.text, tuple(images), environment, ids.id_to_segm, ids.id_to_key)
+        return describe_pictures(view, read, with_yaw=with_yaw, cameras=(FRONT_VIEW,))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -12,14 +13,7 @@ from nlap_local.env.view import ARRANGEMENT, FRONT_VIEW, TOP_VIEW
 from nlap_local.perception.base import DescriberError
 from nlap_local.perception.crops import crop_views, segments
 from nlap_local.perception.description import EpisodeDescription, ImageDescription, ObjectDescription
-from nlap_local.perception.segments import (
-    ENVIRONMENT,
-    Numbering,
-    listing_order,
-    listing_rng,
-    mask_of,
-    prompt_order,
-)
+from nlap_local.perception.segments import Numbering, describe_pictures, listing_order, mask_of
 
 if TYPE_CHECKING:
     import numpy as np
@@ -49,18 +43,14 @@ class Learned:
     def describe(self, view: EpisodeView, seed: int, privileged: object = None) -> EpisodeDescription:
         """`seed` and `privileged` are unused: the listing order comes from the episode's seed, names from pixels."""
         reader = network(str(WEIGHTS))
+
+        def read(name: str, kind: str, views: Mapping[str, CameraImage], ids: Numbering, rng: np.random.Generator,
+                 *, with_yaw: bool, scene_bodies: bool, role: str) -> ImageDescription:
+            return read_image(reader, name, kind, views[FRONT_VIEW], views.get(TOP_VIEW), ids, rng, with_yaw,
+                              scene_bodies=scene_bodies, role=role)
+
         with_yaw = view.facts.rotates if self.rotation is None else self.rotation
-        rng = listing_rng(view.seed)
-        ids = Numbering()
-        images = []
-        for picture in prompt_order(view.prompt.pictures):
-            scene = picture.kind == "scene"
-            images.append(read_image(reader, picture.name, picture.kind, picture.views[FRONT_VIEW],
-                                     picture.views.get(TOP_VIEW), ids, rng, with_yaw and scene, role=picture.role))
-        now = view.observe((FRONT_VIEW, TOP_VIEW))
-        environment = read_image(reader, ENVIRONMENT, "scene", now[FRONT_VIEW], now[TOP_VIEW], ids, rng, with_yaw,
-                                 scene_bodies=True)
-        return EpisodeDescription(view.prompt.text, tuple(images), environment, ids.id_to_segm, {})
+        return describe_pictures(view, read, with_yaw=with_yaw, cameras=(FRONT_VIEW, TOP_VIEW))
 
 
 def read_image(reader: Any, name: str, kind: str, front: CameraImage, top: CameraImage | None, ids: Numbering,

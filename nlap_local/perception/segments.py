@@ -3,18 +3,19 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from nlap_local.perception.description import Extent, Point
+from nlap_local.env.view import ARRANGEMENT
+from nlap_local.perception.description import EpisodeDescription, Extent, ImageDescription, Point
 from nlap_local.perception.space import SCALE, in_space, pixel_to_space
 from nlap_local.sim.vocab import SHAPES
 
 if TYPE_CHECKING:
-    from nlap_local.env.view import PromptPicture
+    from nlap_local.env.view import CameraImage, EpisodeView, PromptPicture
 
 LISTING_TAG = 0x11571  # mixed with the episode seed: the listing shuffle never shares a stream with anything else
 ENVIRONMENT = "environment"
@@ -97,3 +98,28 @@ def period_of(shape: str) -> int:
 def prompt_order(pictures: Sequence[PromptPicture]) -> list[PromptPicture]:
     """Object images first, then scene images (frames), each in prompt order: the order ids are numbered in."""
     return [p for p in pictures if p.kind == "object"] + [p for p in pictures if p.kind != "object"]
+
+
+class PictureReader(Protocol):
+    """Describes one picture: its views by camera, the episode's numbering and listing rng, whether to read
+    rotations, and whether it is the current scene (its segmentation ids are then kept in `ids`)."""
+
+    def __call__(self, name: str, kind: str, views: Mapping[str, CameraImage], ids: Numbering,
+                 rng: np.random.Generator, *, with_yaw: bool, scene_bodies: bool, role: str) -> ImageDescription: ...
+
+
+def describe_pictures(view: EpisodeView, read: PictureReader, *, with_yaw: bool,
+                      cameras: tuple[str, ...]) -> EpisodeDescription:
+    """Every describer's walk: the prompt's pictures in numbering order, then the scene as `cameras` see it now.
+
+    Rotations are read only in scenes; one rng and one numbering run through the whole episode, so the
+    listing order and the ids depend on the episode's seed alone.
+    """
+    rng = listing_rng(view.seed)
+    ids = Numbering()
+    images = [read(picture.name, picture.kind, picture.views, ids, rng, with_yaw=with_yaw and picture.kind == "scene",
+                   scene_bodies=False, role=picture.role)
+              for picture in prompt_order(view.prompt.pictures)]
+    environment = read(ENVIRONMENT, "scene", view.observe(cameras), ids, rng, with_yaw=with_yaw, scene_bodies=True,
+                       role=ARRANGEMENT)
+    return EpisodeDescription(view.prompt.text, tuple(images), environment, ids.id_to_segm, ids.id_to_key)

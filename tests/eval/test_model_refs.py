@@ -164,3 +164,19 @@ def test_a_sweep_file_takes_references_and_names_itself_in_their_errors(tmp_path
     assert done.returncode == 2, done.stderr
     assert f"error: {sweep}: No model file or folder at {tmp_path}/nope.gguf." in done.stderr
     assert not (tmp_path / "run" / "records.jsonl").exists()
+
+
+def test_models_pull_and_verify_take_a_gguf_path_as_make_reproduce_model_does(tmp_path: Path,
+                                                                               nlap_home: Path) -> None:
+    path = tiny_gguf(tmp_path / "mine.gguf", "llama", "{{ messages[0].content }}")
+    pulled = nlap("models", "pull", str(path))
+    assert pulled.returncode == 0, pulled.stderr
+    assert pulled.stdout == f"{path}\n" and "a local model, used where it is" in pulled.stderr
+    verified = nlap("models", "verify", str(path))
+    assert verified.returncode == 0, verified.stderr
+    assert verified.stdout == f"ok  {path}  sha256 {sha256_file(path)}\n"
+    assert not (nlap_home / "models").exists()  # checked where it is: nothing copied into the cache
+    path.write_bytes(path.read_bytes()[:-1] + b"\1")  # same size, other bytes, newer mtime: hashed again
+    assert nlap("models", "verify", str(path)).stdout == f"ok  {path}  sha256 {sha256_file(path)}\n"
+    gone = nlap("models", "pull", str(tmp_path / "gone.gguf"))
+    assert gone.returncode == 2 and f"No model file or folder at {tmp_path / 'gone.gguf'}." in gone.stderr
