@@ -30,7 +30,9 @@ class PrivilegedAudit:
         result = view.step(action)
         after = self.privileged.poses()
         moved = tuple(k for k in before if _moved(before[k], after[k]))
-        if not moved and not (result.executed and not sweep):
+        # A suction that touched nothing picked nothing, whatever else shifted meanwhile (on the original
+        # VIMA-Bench, outline shapes left hanging by its reset drop onto the table during the first motion).
+        if (not sweep and grasped == -1) or (not moved and not (result.executed and not sweep)):
             return Audited(result, (NOTHING_PICKED,), moved)
         if target is not None and self._wrong_object(target, grasped, moved, sweep):
             return Audited(result, (WRONG_OBJECT,), moved)

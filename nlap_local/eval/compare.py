@@ -39,14 +39,27 @@ def merged_records(run_dirs: Sequence[Path]) -> list[dict[str, Any]]:
     return out
 
 
+def task_on_bench(record: dict[str, Any]) -> str:
+    """The task, with the bench named when it is not the kit's re-creation."""
+    bench = record.get("bench", KIT)
+    return record["task"] if bench == KIT else f"{record['task']} on {bench}"
+
+
+def task_code(record: dict[str, Any]) -> str:
+    """What ran the task: the kit's task version and code hash, or another bench's source hash (its tasks are
+    its own code, with no kit version)."""
+    if record.get("bench", KIT) == KIT:
+        return f"v{record.get('task_version')} code {record.get('task_code', '?')}"
+    return f"source {str((record.get('settings') or {}).get('bench_source', '?'))[:12]}"
+
+
 def mixing(records: Sequence[dict[str, Any]]) -> list[str]:
-    """What differs between the records beside the cells' own settings: a task's version or code, or the
-    versions of the inference, grammar and simulation libraries. Each line names the runs."""
+    """What differs between the records beside the cells' own settings: a task's version or code (on each
+    bench), or the versions of the inference, grammar and simulation libraries. Each line names the runs."""
     notes = []
     by_task: dict[str, dict[str, set[str]]] = {}
     for r in records:
-        version = f"v{r.get('task_version')} code {r.get('task_code', '?')}"
-        by_task.setdefault(r["task"], {}).setdefault(version, set()).add(str(r.get("_run", "?")))
+        by_task.setdefault(task_on_bench(r), {}).setdefault(task_code(r), set()).add(str(r.get("_run", "?")))
     for task, versions in sorted(by_task.items()):
         if len(versions) > 1:
             notes.append(f"{task}: records of " + " and ".join(

@@ -192,3 +192,15 @@ def test_a_describer_default_that_changes_under_the_same_label_is_refused(tmp_pa
     with (DESCRIBERS.registered("tunable", "tests.eval.test_fingerprint:TunableLater"),
           pytest.raises(SettingsChanged, match=r"describer.sigma: 0.0 -> 4.0 \(2 cells\)")):
         run_sweep(config, tmp_path, progress=False)
+
+
+def test_mixing_checks_each_bench_against_its_own_code() -> None:
+    """The original VIMA-Bench's records carry its source hash, not a kit task version: one run over both
+    benches is not mixed, and two sources of the original are."""
+    kit = {"task": "rotate", "bench": "kit", "task_version": 1, "task_code": "abc", "_run": "r", "model": "oracle"}
+    original = {"task": "rotate", "bench": "vimabench", "settings": {"bench_source": "19e8d5a82f9c" + "0" * 52},
+                "_run": "r", "model": "oracle"}
+    assert mixing([kit, original]) == []
+    other_source = {**original, "settings": {"bench_source": "ffff" * 16}, "_run": "s"}
+    assert mixing([kit, original, other_source]) == [
+        "rotate on vimabench: records of source 19e8d5a82f9c (r) and source ffffffffffff (s)"]

@@ -193,3 +193,42 @@ def test_records_and_outcomes_serialize_what_they_hold() -> None:
     outcome = ex.Outcome(False, ex.UNKNOWN_TARGET, "detail", (record,))
     assert outcome.to_dict() == {"success": False, "reason": ex.UNKNOWN_TARGET, "detail": "detail",
                                  "steps": [record.to_dict()]}
+
+
+@dataclass
+class ShiftingWorld:
+    """The benchmark's side of a scripted episode: the probe's answer, and one object ("letter") that shifts
+    by 8 mm during every step whatever the suction does (an object dropping onto the table)."""
+
+    probed: int
+    steps: int = 0
+
+    def poses(self) -> dict[str, PlanarPose]:
+        return {"letter": PlanarPose(0.4, 0.008 * self.steps, 0.0), "block": PlanarPose(0.5, 0.1, 0.0)}
+
+    def probe(self, x: float, y: float) -> int:
+        return self.probed
+
+    def key_of(self, segm: int) -> str | None:
+        return {11: "letter", 12: "block"}.get(segm)
+
+
+class Stepping(Scripted):
+    def __init__(self, world: ShiftingWorld) -> None:
+        super().__init__([StepResult(False, False, "not done", 1)])
+        self.world = world
+
+    def step(self, action: Action) -> StepResult:
+        self.world.steps += 1
+        return super().step(action)
+
+
+@pytest.mark.parametrize(("probed", "issue"), [(-1, ex.NOTHING_PICKED), (12, ex.WRONG_OBJECT), (11, None)])
+def test_the_audit_names_a_pick_by_what_the_suction_touched_not_by_what_else_moved(probed: int,
+                                                                                  issue: str | None) -> None:
+    from nlap_local.eval.audit import PrivilegedAudit
+
+    world = ShiftingWorld(probed)
+    audited = PrivilegedAudit(world).step(Stepping(world), ex.to_action(planned(target=1))[0], 11)  # type: ignore[arg-type]
+    assert audited.moved == ("letter",)
+    assert audited.issues == ((issue,) if issue else ())
