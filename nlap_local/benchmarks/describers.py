@@ -86,12 +86,13 @@ def compare_image(truth: ImageDescription, read: ImageDescription, tally: Tally)
 
 
 def measure(describer: str, seeds: Sequence[int], tasks: Sequence[str] | None = None,
-            progress: bool = False) -> Measurement:
-    """Describe every level of every task for `seeds` with ground truth and with `describer`, and compare."""
+            progress: bool = False, bench_name: str = "kit") -> Measurement:
+    """Describe every level of every task of a bench for `seeds` with ground truth and with `describer`, and
+    compare (on the original VIMA-Bench: its own renders, which no learned describer was trained on)."""
     from nlap_local.eval.benches import get_bench
     from nlap_local.perception import describe
 
-    bench = get_bench("kit")
+    bench = get_bench(bench_name)
     out = Measurement()
     for task in tasks or bench.task_ids():
         for level in bench.levels(task):
@@ -126,16 +127,18 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--describer", default="learned")
     parser.add_argument("--seeds", type=int, default=len(HELDOUT_SEEDS), help="held-out seeds per task and level")
     parser.add_argument("--tasks", default="all", help="comma-separated task ids, or 'all'")
+    parser.add_argument("--bench", default="kit", help="kit, or vimabench: the original (make vimabench)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     seeds = range(HELDOUT_SEEDS.start, HELDOUT_SEEDS.start + args.seeds)
     tasks = None if args.tasks == "all" else [t.strip() for t in args.tasks.split(",")]
-    result = measure(args.describer, seeds, tasks, progress=True).to_dict()
-    result = {"describer": args.describer, "seeds": [seeds.start, seeds.stop - 1], **result}
+    result = measure(args.describer, seeds, tasks, progress=True, bench_name=args.bench).to_dict()
+    result = {"describer": args.describer, "bench": args.bench, "seeds": [seeds.start, seeds.stop - 1], **result}
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         return
-    print(f"{args.describer} on seeds {seeds.start}-{seeds.stop - 1} of every task and level: {result['episodes']} "
+    print(f"{args.describer} on {args.bench}, seeds {seeds.start}-{seeds.stop - 1} of every task and level: "
+          f"{result['episodes']} "
           f"episodes, {result['images_aligned_with_ground_truth']}/{result['images']} images aligned with ground "
           f"truth, {result['ms_per_object']} ms per object (besides rendering the current views: "
           f"{result['render_ms_per_episode']} ms per episode)\n")

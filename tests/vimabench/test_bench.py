@@ -197,3 +197,16 @@ def test_a_sweep_over_both_benches_records_each_and_resumes(vimabench, tmp_path)
     oracle = nlap("oracle", "--bench", "vimabench", "--tasks", "rotate", "--episodes", "1", "--json")
     assert oracle.returncode == 0, oracle.stderr[-2000:]
     assert json.loads(oracle.stdout)["results"][0]["successes"] == 1
+
+
+def test_the_learned_describer_reads_the_originals_renders_object_for_object(vimabench) -> None:  # type: ignore[no-untyped-def]
+    """Trained on the kit's renders only, it still finds every object ground truth lists on the original (the
+    masks are the original's segmentation), and names the shapes of a plain episode."""
+    pytest.importorskip("torch")
+    from nlap_local.benchmarks.describers import measure
+
+    measured = measure("learned", [600000], ["visual_manipulation"], bench_name="vimabench")
+    assert measured.episodes == len(vimabench.levels("visual_manipulation")) and measured.images > 0
+    assert measured.aligned == measured.images
+    scene = measured.groups["scene"]
+    assert scene.objects >= 3 * measured.episodes and scene.shape / scene.objects >= 0.8
