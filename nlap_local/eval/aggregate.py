@@ -7,7 +7,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from nlap_local.eval.benches import KIT
+from nlap_local.eval.benches import KIT, on_bench
 from nlap_local.eval.stats import mean_of_rates, wilson_interval
 from nlap_local.eval.sweep import BASELINES, NO_CONDITION
 
@@ -33,7 +33,7 @@ class Column:
         model = display_name(self.model)  # a file's name, a server model's name: not a 200-character path
         name = model if self.condition == NO_CONDITION else f"{model} {self.condition}{ours}"
         name = name if self.describer == "ground_truth" else f"{name} [{self.describer}]"
-        return name if self.bench == KIT else f"{name} on {self.bench}"
+        return on_bench(name, self.bench)
 
     def sort_key(self) -> tuple[int, str, int, str, int, str]:
         rank = CONDITION_ORDER.index(self.condition) if self.condition in CONDITION_ORDER else len(CONDITION_ORDER)

@@ -18,6 +18,11 @@ BENCHES = LazyRegistry("bench", {
 })
 
 
+def on_bench(name: str, bench: str) -> str:
+    """`name` as reports write it: with its bench named when that is not the kit's re-creation."""
+    return name if bench == KIT else f"{name} on {bench}"
+
+
 @cache
 def get_bench(name: str = KIT) -> EpisodeSource:
     """The bench registered as `name` (one instance per process); unknown names suggest the closest."""

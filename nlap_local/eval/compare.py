@@ -8,7 +8,7 @@ from typing import Any
 
 from nlap_local.core.errors import NlapError
 from nlap_local.eval.aggregate import Column, Results, aggregate
-from nlap_local.eval.benches import KIT
+from nlap_local.eval.benches import KIT, on_bench
 from nlap_local.eval.report import percent
 from nlap_local.eval.stats import newcombe_difference
 from nlap_local.eval.store import cell_key, record_schema
@@ -39,12 +39,6 @@ def merged_records(run_dirs: Sequence[Path]) -> list[dict[str, Any]]:
     return out
 
 
-def task_on_bench(record: dict[str, Any]) -> str:
-    """The task, with the bench named when it is not the kit's re-creation."""
-    bench = record.get("bench", KIT)
-    return record["task"] if bench == KIT else f"{record['task']} on {bench}"
-
-
 def task_code(record: dict[str, Any]) -> str:
     """What ran the task: the kit's task version and code hash, or another bench's source hash (its tasks are
     its own code, with no kit version)."""
@@ -59,7 +53,8 @@ def mixing(records: Sequence[dict[str, Any]]) -> list[str]:
     notes = []
     by_task: dict[str, dict[str, set[str]]] = {}
     for r in records:
-        by_task.setdefault(task_on_bench(r), {}).setdefault(task_code(r), set()).add(str(r.get("_run", "?")))
+        task = on_bench(r["task"], r.get("bench", KIT))
+        by_task.setdefault(task, {}).setdefault(task_code(r), set()).add(str(r.get("_run", "?")))
     for task, versions in sorted(by_task.items()):
         if len(versions) > 1:
             notes.append(f"{task}: records of " + " and ".join(

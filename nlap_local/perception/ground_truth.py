@@ -69,7 +69,7 @@ class GroundTruth:
             raise DescriberError(f"The ground-truth describer reads the benchmark's labels, and the "
                                  f"'{view.bench}' bench offers none for this episode.",
                                  hint="Use a describer that reads pictures, or a bench with privileged access.")
-        labels = privileged
+        labels = privileged  # a name the closure below sees as narrowed to not None
 
         def read(name: str, kind: str, views: Mapping[str, CameraImage], ids: Numbering, rng: np.random.Generator,
                  *, with_yaw: bool, scene_bodies: bool, role: str) -> ImageDescription:
