@@ -13,6 +13,7 @@ BENCHMARKS: dict[str, str] = {"sim": "nlap_local.cli.sim:bench_sim", "backends":
                               "reuse": "nlap_local.cli.bench_reuse:bench_reuse",
                               "stages": "nlap_local.cli.bench_stages:bench_stages",
                               "viewer": "nlap_local.cli.bench_viewer:bench_viewer",
+                              "describers": "nlap_local.cli.bench_describers:bench_describers",
                               "all": "nlap_local.cli.bench_all:bench_all"}
 
 

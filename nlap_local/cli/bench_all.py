@@ -27,12 +27,13 @@ PLAN: list[tuple[str, list[str]]] = [
     ("reuse", []),
     ("stages", []),
     ("fuzz", []),
+    ("describers", []),  # ~1 min; needs torch (the dev environment has it)
 ]
 
 
 @click.command("all")
 @click.option("--only", multiple=True, help="Run only these benchmarks (repeatable): sim, backends, episode, throughput, reuse, "
-                                         "stages, fuzz.")
+                                         "stages, fuzz, describers.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=Path("BENCHMARKS.md"),
               show_default=True, help="The markdown file to write (rewritten after each benchmark).")
 def bench_all(only: tuple[str, ...], out: Path) -> None:

@@ -103,3 +103,60 @@ def train(out: str | None, epochs: int | None, bench: str) -> None:
     accuracy = card["heldout_accuracy"]
     click.echo(f"wrote {out or WEIGHTS} (sha256 {card['sha256'][:16]}...), held-out shape "
                f"{accuracy['all']['shape']:.1%}, texture {accuracy['all']['texture']:.1%}")
+
+
+@describers.command("fit-preset")
+@click.option("--describer", default="learned", show_default=True, help="The describer whose errors to measure.")
+@click.option("--name", default=None, help="The preset's name (default: the describer's); noisy:preset=NAME uses it.")
+@click.option("--seeds", type=click.IntRange(1, 1000), default=None,
+              help="Seeds per task and level (default: the recorded 10, 600100-600109, which nothing else uses).")
+@click.option("--bench", default="kit", show_default=True, help="The bench whose renders are described.")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Folder for NAME.json (default: the shipped presets, nlap_local/perception/presets).")
+def fit_preset(describer: str, name: str | None, seeds: int | None, bench: str, out: str | None) -> None:
+    """Measure a describer's confusions against ground truth and write them as a preset of the noisy describer.
+
+    Every task at every level of seeds no evaluation, example, test, training or held-out check uses is
+    described both ways; per true shape and texture the readings are counted, per shape the rotation misses
+    (beyond 15 degrees), and the objects not listed. `noisy:preset=NAME` then draws errors like these
+    without the describer itself (no torch). About 8 minutes for the learned describer on 2 cores.
+    """
+    from pathlib import Path
+
+    from nlap_local.benchmarks.describer_preset import COMMAND, fit, write
+    from nlap_local.eval.describer_training import PRESET_SEEDS
+    from nlap_local.perception.error_model import PRESETS
+
+    chosen = PRESET_SEEDS if seeds is None else range(PRESET_SEEDS.start, PRESET_SEEDS.start + seeds)
+    command = COMMAND + (f" --describer {describer}" if describer != "learned" else "") + (
+        f" --name {name}" if name else "") + (f" --seeds {seeds}" if seeds is not None else "") + (
+        f" --bench {bench}" if bench != "kit" else "")
+    preset = fit(describer, chosen, bench, command=command, progress=True)
+    path = write(preset, Path(out) if out else PRESETS, name or describer.partition(":")[0])
+    click.echo(f"wrote {path} ({preset['episodes']} episodes)")
+    for group, counted in preset["groups"].items():
+        objects = sum(row["n"] for row in counted["shape"].values())
+        right = {kind: sum(row["read"].get(true, 0) for true, row in counted[kind].items()) / max(objects, 1)
+                 for kind in ("shape", "texture")}
+        click.echo(f"  {group}: {objects} objects, shapes read right {right['shape']:.1%}, textures {right['texture']:.1%}")
+
+
+@describers.command("fit-background")
+@click.option("--bench", default="kit", show_default=True, help="The bench whose renders are used.")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Folder for the PNGs (default: the shipped ones, nlap_local/perception/weights).")
+def fit_background(bench: str, out: str | None) -> None:
+    """Write the pixels describer's empty-table pictures: per camera, the workspace with no object on it, as
+    the kit's renderer draws it (the calibration picture a camera-fed system takes of its empty table)."""
+    from pathlib import Path
+
+    from nlap_local.eval.benches import get_bench
+    from nlap_local.eval.describer_training import write_backgrounds
+    from nlap_local.perception.pixels import BACKGROUNDS
+
+    try:
+        paths = write_backgrounds(get_bench(bench), Path(out) if out else BACKGROUNDS)
+    except NotImplementedError as error:
+        raise click.ClickException(f"{error}; the pixels describer runs on the kit's renders only for now") from None
+    for path in paths:
+        click.echo(f"wrote {path}")

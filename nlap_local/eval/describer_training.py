@@ -26,9 +26,11 @@ if TYPE_CHECKING:
     from nlap_local.env.view import CameraImage
 
 # The one place the data seeds are written: evaluations use seeds from 0, in-context examples from 100 000
-# (eval/examples.py), tests and golden files 0-2; training and the held-out check use ranges none of them reach.
+# (eval/examples.py), tests and golden files 0-2; training, the held-out check and the error preset's fit use
+# ranges none of them reach.
 TRAIN_SEEDS = range(500_000, 500_016)
 HELDOUT_SEEDS = range(600_000, 600_003)
+PRESET_SEEDS = range(600_100, 600_110)  # the learned describer's confusions, for the noisy describer's preset
 TRAINING_SEED = 0
 EPOCHS = 12
 BATCH = 128
@@ -235,3 +237,30 @@ def train(bench: EpisodeSource, out: Path, *, epochs: int = EPOCHS, seeds: range
             "seconds": {"render": round(rendered - started, 1), "fit": round(fitted - rendered, 1)}}
     out.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
     return card
+
+
+def empty_workspace(bench: EpisodeSource) -> dict[str, np.ndarray]:
+    """Per camera, the kit's workspace with no object on the table, as the renderer draws it: the calibration
+    picture a camera-fed system takes of its empty table. (A per-pixel median or most frequent colour over many
+    renders does not give it: the tasks place objects in the same few regions, and bright faces saturate to
+    white in most textures, so white wins there.)"""
+    from nlap_local.eval.benches import KIT
+    from nlap_local.sim.world import World
+
+    if bench.name != KIT:
+        raise NotImplementedError(f"the empty table of the {bench.name!r} bench is not rendered by the kit")
+    with World() as world:
+        return {camera: image.rgb.copy() for camera, image in world.render_views((FRONT_VIEW, TOP_VIEW)).items()}
+
+
+def write_backgrounds(bench: EpisodeSource, folder: Path) -> list[Path]:
+    """The pixels describer's empty-table pictures of `bench`, as PNG (background-<bench>-<camera>.png)."""
+    from PIL import Image
+
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for camera, picture in empty_workspace(bench).items():
+        path = folder / f"background-{bench.name}-{camera}.png"
+        Image.fromarray(picture).save(path, format="PNG", optimize=True)
+        out.append(path)
+    return out

@@ -66,11 +66,17 @@ class Fingerprints:
 
 
 def describer_options(label: str) -> dict[str, Any]:
-    """Every option of the describer a label configures, by name, as JSON values (defaults included)."""
+    """Every option of the describer a label configures, by name, as JSON values (defaults included), and what
+    else decides its output under the same options (its `provenance`: weights, presets, noise stream)."""
     from nlap_local.perception import describer_spec
     from nlap_local.perception.base import options_of
 
-    return options_of(describer_spec(label).make())
+    made = describer_spec(label).make()
+    out = options_of(made)
+    provenance = getattr(made, "provenance", None)
+    if callable(provenance):
+        out["provenance"] = provenance()
+    return out
 
 
 def fingerprint(settings: Mapping[str, Any]) -> str:

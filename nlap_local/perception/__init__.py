@@ -26,6 +26,7 @@ DESCRIBERS = LazyRegistry("describer", {
     "ground_truth": _P + "ground_truth:GroundTruth",
     "noisy": _P + "noisy:Noisy",
     "learned": _P + "learned:Learned",
+    "pixels": _P + "pixels:Pixels",
 }, aliases={"gt": "ground_truth", "mock": "ground_truth"})
 OPTIONS_MARK = ":"  # "noisy:p_shape=0.2,sigma=8": a describer's name, then its options
 

@@ -40,6 +40,10 @@ class Learned:
     def needs_privileged(self) -> bool:
         return False
 
+    def provenance(self) -> dict[str, object]:
+        """The weights' sha256 from their card: records name the weights that read them."""
+        return {"weights_sha256": json.loads(CARD.read_text())["sha256"]}
+
     def describe(self, view: EpisodeView, seed: int, privileged: object = None) -> EpisodeDescription:
         """`seed` and `privileged` are unused: the listing order comes from the episode's seed, names from pixels."""
         reader = network(str(WEIGHTS))

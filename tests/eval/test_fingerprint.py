@@ -18,7 +18,7 @@ from nlap_local.eval.run import SettingsChanged, run_sweep, store_for
 from nlap_local.eval.store import RECORD_SCHEMA, RecordStore
 from nlap_local.eval.sweep import SweepConfig, cells, validate
 from nlap_local.perception import DESCRIBERS
-from nlap_local.perception.noisy import Noisy
+from nlap_local.perception.noisy import NOISE_STREAM, Noisy
 from nlap_local.tasks.rotate import Rotate
 
 MODEL = "smollm2-135m-instruct-q4_1"
@@ -163,7 +163,8 @@ def test_a_noisy_sweep_with_options_differs_from_ground_truth_and_says_which_opt
         options = record["settings"]["describer"]
         if record["describer"] == NOISY:
             assert options == {"p_texture": 0.5, "p_shape": 0.5, "p_drop": 0.0, "sigma": 40.0,
-                               "sigma_rotation": 0.0, "base": "ground_truth"}
+                               "sigma_rotation": 0.0, "base": "ground_truth", "preset": "",
+                               "provenance": {"noise_stream": NOISE_STREAM}}
         else:
             assert options == {"rotation": None}
     # two seeds x two describers: four different scenes read (noisy text equal to the truth would give two)

@@ -122,7 +122,7 @@ def test_bad_options_are_one_paragraph_errors() -> None:
             describer("noisy", **bad)
     with pytest.raises(NlapError, match="rotation"):
         describer("ground_truth", rotation="maybe")
-    assert set(DESCRIBERS) == {"ground_truth", "noisy", "learned"}
+    assert set(DESCRIBERS) == {"ground_truth", "noisy", "learned", "pixels"}
     assert dataclasses.is_dataclass(describer("noisy")) and describer("gt") == describer("ground_truth")
 
 
@@ -137,3 +137,10 @@ def test_rotation_noise_turns_reported_rotations_only(cases: list[Case]) -> None
                 assert 0 <= b.rotation < 360
                 turned += a.rotation != b.rotation
     assert turned > 10
+
+
+def test_the_same_seed_in_another_task_or_level_draws_other_errors() -> None:
+    streams = [noise_rng(3, task, level).random(8).tolist()
+               for task, level in (("rotate", "L1"), ("twist", "L1"), ("rotate", "L2"))]
+    assert streams[0] != streams[1] and streams[0] != streams[2]
+    assert noise_rng(3, "rotate", "L1").random(8).tolist() == streams[0]

@@ -209,4 +209,4 @@ def test_the_learned_describer_reads_the_originals_renders_object_for_object(vim
     assert measured.episodes == len(vimabench.levels("visual_manipulation")) and measured.images > 0
     assert measured.aligned == measured.images
     scene = measured.groups["scene"]
-    assert scene.objects >= 3 * measured.episodes and scene.shape / scene.objects >= 0.8
+    assert scene.matched >= 3 * measured.episodes and scene.shape / scene.matched >= 0.8
