@@ -14,6 +14,7 @@ BENCHMARKS: dict[str, str] = {"sim": "nlap_local.cli.sim:bench_sim", "backends":
                               "stages": "nlap_local.cli.bench_stages:bench_stages",
                               "viewer": "nlap_local.cli.bench_viewer:bench_viewer",
                               "describers": "nlap_local.cli.bench_describers:bench_describers",
+                              "rows": "nlap_local.cli.bench_rows:bench_rows",
                               "all": "nlap_local.cli.bench_all:bench_all"}
 
 
