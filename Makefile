@@ -26,7 +26,7 @@ VIMA_TOOLS := setuptools==65.5.0 wheel==0.38.4
 VIMA_DEPS  := numpy==1.26.4 pybullet torch==2.13.0 kornia opencv-python-headless transforms3d einops dm-tree \
               imageio psutil omegaconf importlib_resources matplotlib
 
-.PHONY: help test reproduce-small reproduce lint bench golden clean-venv vimabench
+.PHONY: help test reproduce-small reproduce lint bench golden describer clean-venv vimabench
 
 help:
 	@echo "make reproduce-small  set up, fetch Qwen2.5-Coder-0.5B, run the small reproduction (SMALL_MODEL=... for another)"
@@ -35,6 +35,7 @@ help:
 	@echo "make lint             ruff + mypy"
 	@echo "make bench            run every benchmark and write BENCHMARKS.md"
 	@echo "make golden           regenerate the golden files in fixtures/ (review the diff)"
+	@echo "make describer        retrain the learned describer and refit its error preset (about 7 min)"
 	@echo "make vimabench        the original VIMA-Bench in .venv-vimabench (VIMABENCH=PATH of a checkout)"
 
 $(BIN)/python:
@@ -84,6 +85,12 @@ bench: $(VENV)/.stamp-dev
 golden: $(VENV)/.stamp-dev
 	$(BIN)/python -m nlap_local.eval.describe fixtures/descriptions
 	$(BIN)/python -m nlap_local.tasks.golden fixtures/tasks/golden_episodes.json
+
+# The learned describer's weights and card, then the noisy describer's preset fitted to them (deterministic:
+# the same machine writes the same files; review `git diff nlap_local/perception/`).
+describer: $(VENV)/.stamp-dev
+	$(BIN)/nlap describers train
+	$(BIN)/nlap describers fit-preset
 
 clean-venv:
 	rm -rf $(VENV) $(VIMA_VENV)

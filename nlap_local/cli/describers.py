@@ -83,23 +83,27 @@ def check(name: str, pairs: tuple[str, ...], task_names: str, seeds: int, bench:
               help="Where to write the weights (their card goes beside them as .json); default: the shipped ones.")
 @click.option("--epochs", type=click.IntRange(1, 200), default=None, help="Training epochs (default: the recorded setting).")
 @click.option("--bench", default="kit", show_default=True, help="The bench whose renders and labels train it.")
-def train(out: str | None, epochs: int | None, bench: str) -> None:
+@click.option("--rotation-bins", type=click.IntRange(0, 360), default=None,
+              help="Classify rotation into this many bins per symmetry period (default 24; 0: regress its (cos, sin)).")
+def train(out: str | None, epochs: int | None, bench: str, rotation_bins: int | None) -> None:
     """Train the learned describer on renders of seeds no evaluation, example or test uses (deterministic).
 
     Renders every task at every level it exists at, crops every object of every prompt picture and of the
     workspace, fits the CNN with a fixed seed and writes the weights with their sha256, the command, the
-    seeds and the held-out accuracy. About 10 minutes on 2 cores.
+    seeds and the held-out accuracy. About 5 minutes on 2 cores with nothing else running.
     """
     from pathlib import Path
 
     from nlap_local.eval.benches import get_bench
-    from nlap_local.eval.describer_training import COMMAND, EPOCHS
+    from nlap_local.eval.describer_training import COMMAND, EPOCHS, ROTATION_BINS
     from nlap_local.eval.describer_training import train as fit
     from nlap_local.perception.learned import WEIGHTS
 
     command = COMMAND + (f" --epochs {epochs}" if epochs is not None else "") + (
-        f" --bench {bench}" if bench != "kit" else "")
-    card = fit(get_bench(bench), Path(out) if out else WEIGHTS, epochs=epochs or EPOCHS, command=command)
+        f" --bench {bench}" if bench != "kit" else "") + (
+        f" --rotation-bins {rotation_bins}" if rotation_bins is not None else "")
+    card = fit(get_bench(bench), Path(out) if out else WEIGHTS, epochs=epochs or EPOCHS, command=command,
+               rotation_bins=ROTATION_BINS if rotation_bins is None else rotation_bins)
     accuracy = card["heldout_accuracy"]
     click.echo(f"wrote {out or WEIGHTS} (sha256 {card['sha256'][:16]}...), held-out shape "
                f"{accuracy['all']['shape']:.1%}, texture {accuracy['all']['texture']:.1%}")
@@ -119,7 +123,7 @@ def fit_preset(describer: str, name: str | None, seeds: int | None, bench: str, 
     Every task at every level of seeds no evaluation, example, test, training or held-out check uses is
     described both ways; per true shape and texture the readings are counted, per shape the rotation misses
     (beyond 15 degrees), and the objects not listed. `noisy:preset=NAME` then draws errors like these
-    without the describer itself (no torch). About 8 minutes for the learned describer on 2 cores.
+    without the describer itself (no torch). About 80 s for the learned describer on 2 cores.
     """
     from pathlib import Path
 

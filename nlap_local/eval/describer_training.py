@@ -28,11 +28,12 @@ if TYPE_CHECKING:
 # The one place the data seeds are written: evaluations use seeds from 0, in-context examples from 100 000
 # (eval/examples.py), tests and golden files 0-2; training, the held-out check and the error preset's fit use
 # ranges none of them reach.
-TRAIN_SEEDS = range(500_000, 500_016)
+TRAIN_SEEDS = range(500_000, 500_064)
 HELDOUT_SEEDS = range(600_000, 600_003)
 PRESET_SEEDS = range(600_100, 600_110)  # the learned describer's confusions, for the noisy describer's preset
 TRAINING_SEED = 0
 EPOCHS = 12
+ROTATION_BINS = 24  # 15-degree classes for a letter; the (cos, sin) regression read 52 % within 15 degrees, these 95 %
 BATCH = 128
 COMMAND = "nlap describers train"
 SOURCES = ("object", "scene", "environment")  # a prompt object image, a prompt scene or frame, the workspace
@@ -113,21 +114,30 @@ def collect(bench: EpisodeSource, seeds: Iterable[int], progress: bool = False) 
                    table[:, 3].astype(np.int64), table[:, 4].astype(np.int64), np.array(tasks), np.array(rotating))
 
 
-def fit(samples: Samples, epochs: int = EPOCHS, seed: int = TRAINING_SEED, progress: bool = False) -> Any:
+def fit(samples: Samples, epochs: int = EPOCHS, seed: int = TRAINING_SEED, progress: bool = False,
+        rotation_bins: int = ROTATION_BINS) -> Any:
     """A CropNet fitted to `samples`, deterministically: fixed seed, fixed data order, deterministic kernels."""
     import torch
 
-    from nlap_local.perception.learned_net import CropNet, as_tensors, rotation_targets
+    from nlap_local.perception.learned_net import (
+        PERIODS,
+        CropNet,
+        as_tensors,
+        rotation_bin_targets,
+        rotation_targets,
+    )
 
     torch.manual_seed(seed)
     torch.use_deterministic_algorithms(True)
     torch.set_num_threads(2)
     shapes, textures = vocabularies()
-    model = CropNet(len(shapes), len(textures))
+    model = CropNet(len(shapes), len(textures), rotation_bins=rotation_bins)
     pixels, sizes = as_tensors(samples.crops)
     shape = torch.from_numpy(samples.shape)
     texture = torch.from_numpy(samples.texture)
     turn, used = rotation_targets(torch.from_numpy(samples.rotation), torch.from_numpy(samples.period))
+    period_index, turn_bin, has_period = rotation_bin_targets(torch.from_numpy(samples.rotation),
+                                                              torch.from_numpy(samples.period), rotation_bins or 1)
     steps = epochs * math.ceil(len(samples) / BATCH)
     optimiser = torch.optim.AdamW(model.parameters(), lr=3e-3, weight_decay=1e-4)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, max_lr=3e-3, total_steps=steps)
@@ -141,9 +151,16 @@ def fit(samples: Samples, epochs: int = EPOCHS, seed: int = TRAINING_SEED, progr
             objects = texture[batch] >= 0
             if objects.any():
                 loss = loss + torch.nn.functional.cross_entropy(texture_logits[objects], texture[batch][objects])
-            mask = used[batch]
-            if mask.any():
-                loss = loss + ((turn_out - turn[batch])[mask] ** 2).mean()
+            if rotation_bins:
+                rows = has_period[batch]
+                if rows.any():
+                    per_period = turn_out[rows].view(-1, len(PERIODS), rotation_bins)
+                    chosen = per_period[torch.arange(len(per_period)), period_index[batch][rows]]
+                    loss = loss + torch.nn.functional.cross_entropy(chosen, turn_bin[batch][rows])
+            else:
+                mask = used[batch]
+                if mask.any():
+                    loss = loss + ((turn_out - turn[batch])[mask] ** 2).mean()
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
@@ -210,7 +227,7 @@ def score(samples: Samples, model: Any) -> dict[str, Any]:
 
 def train(bench: EpisodeSource, out: Path, *, epochs: int = EPOCHS, seeds: range = TRAIN_SEEDS,
           heldout: range = HELDOUT_SEEDS, seed: int = TRAINING_SEED, command: str = COMMAND,
-          progress: bool = True) -> dict[str, Any]:
+          progress: bool = True, rotation_bins: int = ROTATION_BINS) -> dict[str, Any]:
     """Collect, fit, write the weights and their card beside them (out.with_suffix('.json')); returns the card."""
     import torch
 
@@ -223,7 +240,7 @@ def train(bench: EpisodeSource, out: Path, *, epochs: int = EPOCHS, seeds: range
     rendered = time.perf_counter()
     if progress:
         print(f"{len(samples)} crops in {rendered - started:.0f} s; fitting", flush=True)
-    model = fit(samples, epochs, seed, progress)
+    model = fit(samples, epochs, seed, progress, rotation_bins)
     fitted = time.perf_counter()
     held = collect(bench, heldout)
     accuracy = score(held, model)
@@ -232,7 +249,8 @@ def train(bench: EpisodeSource, out: Path, *, epochs: int = EPOCHS, seeds: range
     digest = save(model, shapes, textures, out)
     card = {"weights": out.name, "sha256": digest, "command": command, "bench": bench.name,
             "train_seeds": [seeds.start, seeds.stop - 1], "heldout_seeds": [heldout.start, heldout.stop - 1],
-            "training_seed": seed, "epochs": epochs, "train_crops": len(samples), "heldout_crops": len(held),
+            "training_seed": seed, "epochs": epochs, **({"rotation_bins": rotation_bins} if rotation_bins else {}),
+            "train_crops": len(samples), "heldout_crops": len(held),
             "heldout_accuracy": accuracy, "torch": torch.__version__,
             "seconds": {"render": round(rendered - started, 1), "fit": round(fitted - rendered, 1)}}
     out.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")

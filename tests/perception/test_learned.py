@@ -23,7 +23,7 @@ from nlap_local.perception.learned_net import sha256_of
 
 # The shipped weights' accuracy on the first held-out seed of every task at every level, less a margin for
 # the last digits of other machines' float arithmetic. Raise them when better weights ship.
-FLOOR = {"shape": 0.93, "texture": 0.90}  # measured 0.9375 and 0.9062 on 288 objects
+FLOOR = {"shape": 0.98, "texture": 0.95, "rotation_within_15": 0.85}  # measured 0.9965, 0.9688, 0.9091 (33)
 TASKS = ("visual_manipulation", "rotate", "twist", "sweep_without_exceeding")
 
 
@@ -97,3 +97,32 @@ def test_without_torch_it_names_the_extra_to_install(monkeypatch: pytest.MonkeyP
     finally:
         monkeypatch.undo()
         network.cache_clear()
+
+
+def test_binned_rotation_decodes_the_winning_bin_refined_by_its_neighbours() -> None:
+    import torch
+
+    from nlap_local.perception.learned_net import PERIODS, decode_rotation, rotation_bin_targets
+
+    bins = 24
+    turn = [0.0] * (bins * len(PERIODS))
+    k = PERIODS.index(360)
+    turn[k * bins + 6] = 5.0  # bin 6 of 24: 90 degrees for a letter
+    assert decode_rotation("letter R", turn, bins) == 90
+    turn[k * bins + 7] = 5.0  # as sure of 105: halfway
+    assert decode_rotation("letter R", turn, bins) in (97, 98)
+    turn = [0.0] * (bins * len(PERIODS))
+    turn[PERIODS.index(90) * bins + 23] = 5.0  # a block's last bin of 90 degrees wraps toward 0
+    assert decode_rotation("block", turn, bins) in (86, 87, 88)
+    index, target, used = rotation_bin_targets(torch.tensor([90.0, 44.0, 0.0]), torch.tensor([360, 90, 0]), bins)
+    assert index.tolist()[:2] == [k, PERIODS.index(90)] and target.tolist()[:2] == [6, 12]
+    assert used.tolist() == [True, True, False]
+
+
+def test_saved_weights_are_the_same_bytes_every_time(tmp_path: Path) -> None:
+    """safetensors writes its metadata map in a new order each time; save() rewrites the header sorted."""
+    from nlap_local.perception.learned_net import load, save
+
+    model, shapes, textures = load(WEIGHTS)
+    digests = {save(model, shapes, textures, tmp_path / f"w{i}.safetensors") for i in range(4)}
+    assert digests == {sha256_of(WEIGHTS)}
