@@ -150,7 +150,8 @@ def measure(describer: str, seeds: Sequence[int], tasks: Sequence[str] | None = 
             for seed in seeds:
                 with bench.open(task, level, seed) as opened:
                     truth = describe(opened.view, privileged=opened.privileged)
-                    describe(opened.view, describer, privileged=opened.privileged)  # warm: weights load once
+                    if not out.episodes:  # the first description loads the weights: not a per-object cost
+                        describe(opened.view, describer, privileged=opened.privileged)
                     started = time.perf_counter()
                     opened.view.observe()
                     rendered = time.perf_counter()

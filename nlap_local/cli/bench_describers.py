@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
 import sys
 from pathlib import Path
 from typing import Any
 
 import click
 
-from nlap_local.cli.output import emit_json, emit_table, json_option
+from nlap_local.cli.output import emit_json, emit_table, json_option, run_json
 from nlap_local.core.progress import note
 
 DEFAULT_DESCRIBERS = ("learned", "noisy:preset=learned")
@@ -50,10 +49,7 @@ def bench_describers(describers: tuple[str, ...], seeds: int, tasks: str, bench:
         note(f"bench describers: {describer} on {bench}, {seeds} seed(s) of {tasks} tasks")
         command = [sys.executable, "-m", "nlap_local.benchmarks.describers", "--describer", describer,
                    "--seeds", str(seeds), "--tasks", tasks, "--bench", bench, "--json"]
-        done = subprocess.run(command, capture_output=True, text=True, check=False)
-        if done.returncode != 0:
-            raise click.ClickException(f"describer {describer!r} failed: {done.stderr.strip()[-600:]}")
-        results.append(json.loads(done.stdout))
+        results.append(run_json(command, f"describer {describer!r}"))
     from nlap_local.benchmarks.confusion_figure import write_confusions
 
     out.mkdir(parents=True, exist_ok=True)

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import json
-import subprocess
 import sys
 from typing import Any
 
 import click
 
-from nlap_local.cli.output import emit_json, emit_table, json_option
+from nlap_local.cli.output import emit_json, emit_table, json_option, run_json
 from nlap_local.core.progress import note
 
 
@@ -49,10 +47,7 @@ def bench_rows(models: tuple[str, ...], ks: str, chunks: str, context: int | Non
         for flag, value in (("--context", context), ("--prefilled", prefilled), ("--completion", completion)):
             if value is not None:
                 command += [flag, str(value)]
-        done = subprocess.run(command, capture_output=True, text=True, check=False)
-        if done.returncode != 0:
-            raise click.ClickException(f"{model}: {done.stderr.strip()[-600:]}")
-        results.append(json.loads(done.stdout))
+        results.append(run_json(command, f"model {model!r}"))
     if as_json:
         emit_json({"results": results})
         return

@@ -73,3 +73,13 @@ def option_pairs(pairs: tuple[str, ...], flag: str) -> dict[str, object]:
             raise click.BadParameter(f"expected KEY=VALUE, got {pair!r}", param_hint=flag)
         out[key.strip()] = value
     return out
+
+
+def run_json(command: Sequence[str], what: str) -> Any:
+    """The JSON document a benchmark process prints on stdout; a failure is one ClickException naming `what`."""
+    import subprocess
+
+    done = subprocess.run(list(command), capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise click.ClickException(f"{what} failed: {done.stderr.strip()[-600:]}")
+    return json.loads(done.stdout)
