@@ -56,8 +56,9 @@ class Stats:
     completion_tokens: int = 0
     llm_seconds: float = 0.0  # prefill + decode
     seconds: float = 0.0  # whole episodes
+    wall_seconds: float = 0.0  # this group's share of the sweep's wall time (`wall_shares`)
 
-    def add(self, record: Mapping[str, Any]) -> None:
+    def add(self, record: Mapping[str, Any], wall_share: float | None = None) -> None:
         self.n += 1
         self.successes += bool(record.get("success"))
         self.invalid += not record.get("valid_plan", True)
@@ -69,6 +70,7 @@ class Stats:
         seconds = record.get("seconds") or {}
         self.llm_seconds += float(seconds.get("prefill", 0.0)) + float(seconds.get("decode", 0.0))
         self.seconds += float(seconds.get("total", 0.0))
+        self.wall_seconds += float(seconds.get("total", 0.0)) if wall_share is None else wall_share
 
     @property
     def rate(self) -> float:
@@ -84,7 +86,18 @@ class Stats:
 
     @property
     def tokens_per_second(self) -> float:
+        """Completion tokens over the episodes' own model time: one sequence's speed (latency at K > 1)."""
         return self.completion_tokens / self.llm_seconds if self.llm_seconds > 0 else 0.0
+
+    @property
+    def sweep_tokens_per_second(self) -> float:
+        """Completion tokens over the group's share of wall time: what the sweep produced, at any K."""
+        return self.completion_tokens / self.wall_seconds if self.wall_seconds > 0 else 0.0
+
+    @property
+    def episodes_per_hour(self) -> float:
+        """Episodes over the group's share of wall time (throughput; episodes in flight together share it)."""
+        return 3600.0 * self.n / self.wall_seconds if self.wall_seconds > 0 else 0.0
 
     def mean(self, total: float) -> float:
         return total / self.n if self.n else 0.0
@@ -119,13 +132,52 @@ class Results:
 def aggregate(records: Iterable[Mapping[str, Any]]) -> Results:
     """Group records into Results."""
     results = Results()
-    for record in records:
+    records = list(records)
+    for record, share in zip(records, wall_shares(records), strict=True):
         column = Column(str(record["model"]), str(record["condition"]), str(record["describer"]),
                         str(record.get("bench") or KIT))
         key = (str(record["task"]), str(record["level"]), column)
-        results.cells.setdefault(key, Stats()).add(record)
-        results.columns.setdefault(column, Stats()).add(record)
+        results.cells.setdefault(key, Stats()).add(record, share)
+        results.columns.setdefault(column, Stats()).add(record, share)
     return results
+
+
+def wall_shares(records: Sequence[Mapping[str, Any]]) -> list[float]:
+    """Each record's share of the wall time its episode ran, split evenly among the episodes in flight with it.
+
+    An episode ran from `finished_at` less its `seconds.total` to `finished_at`; every moment of that is
+    divided among the episodes running then, so the shares of a run add up to the time something ran (the
+    union of the intervals: a resumed sweep's pause counts for nothing), and at K = 1 each share is the
+    episode's own seconds. A record without a finish time keeps its own seconds.
+    """
+    from datetime import datetime
+
+    shares = [float((r.get("seconds") or {}).get("total", 0.0)) for r in records]
+    events: list[tuple[float, int, int]] = []  # (time, 0: an end or 1: a start, so ends sort first; index)
+    for index, record in enumerate(records):
+        finished = record.get("finished_at")
+        if not finished or shares[index] <= 0:
+            continue
+        try:
+            end = datetime.fromisoformat(str(finished)).timestamp()
+        except ValueError:
+            continue
+        shares[index] = 0.0
+        events += [(end - float(record["seconds"]["total"]), 1, index), (end, 0, index)]
+    events.sort()
+    running: set[int] = set()
+    last = events[0][0] if events else 0.0
+    for time, kind, index in events:
+        if running and time > last:
+            each = (time - last) / len(running)
+            for other in running:
+                shares[other] += each
+        last = time
+        if kind == 1:
+            running.add(index)
+        else:
+            running.discard(index)
+    return shares
 
 
 def solved_early(record: Mapping[str, Any]) -> bool:

@@ -145,16 +145,18 @@ def leaderboard(records: Sequence[dict[str, Any]]) -> Table:
                  *((bench_gain(results, column),) if benches else ()))
         rows.append((overall, (column.label, *("-" if m is None else percent(m) for m in means), percent(overall),
                                *gains, str(s.n), f"{percent(s.invalid_rate)} %",
-                               f"{s.tokens_per_second:.1f}" if s.llm_seconds else "-", f"{s.mean(s.seconds):.2f}")))
+                               f"{s.tokens_per_second:.1f}" if s.llm_seconds else "-",
+                               f"{s.episodes_per_hour:.0f}" if s.wall_seconds else "-", f"{s.mean(s.seconds):.2f}")))
     rows.sort(key=lambda r: -r[0])
     header = ("model / condition", *(f"{lv} %" for lv in levels), "mean %", "CoT gain (pts, 95 %)",
               "CaP - NLaP (pts, 95 %)", "closed - open (pts, 95 %)",
               *(("other bench - kit (pts, 95 %)",) if benches else ()), "episodes",
-              "invalid output", "tokens/s", "s/episode")
+              "invalid output", "tokens/s (one episode)", "episodes/h", "s/episode")
     note = ("Per level: the unweighted mean of per-task success rates (the paper's average). CoT gain: cot "
             "minus no_cot over all episodes of the model, with Newcombe's hybrid score interval. CaP - NLaP: a "
             "code-as-policies condition (ours) minus its NLaP counterpart (cap-cot minus cot), likewise. closed - open: "
-            "a closed-loop condition (ours) minus the same condition in open loop (cot+closed minus cot), likewise.")
+            "a closed-loop condition (ours) minus the same condition in open loop (cot+closed minus cot), likewise. "
+            "episodes/h: episodes over the column's share of wall time (episodes in flight together share it).")
     if benches:
         note += (" other bench - kit: a column on another bench (the original VIMA-Bench) minus the same model, "
                  "condition and describer on the kit's re-creation, likewise (different episodes: seeds sample "

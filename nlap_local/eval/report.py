@@ -100,15 +100,21 @@ def outputs_table(results: Results) -> Table:
                      f"{percent(s.invalid_rate)} %", reasons,
                      "-" if scripted else f"{s.mean(s.prompt_tokens):.0f}",
                      "-" if scripted else f"{s.mean(s.completion_tokens):.0f}",
-                     f"{s.tokens_per_second:.1f}" if s.llm_seconds else "-", f"{s.mean(s.seconds):.2f}"))
+                     f"{s.sweep_tokens_per_second:.1f}" if s.llm_seconds else "-",
+                     f"{s.tokens_per_second:.1f}" if s.llm_seconds else "-",
+                     f"{s.episodes_per_hour:.0f}" if s.wall_seconds else "-", f"{s.mean(s.seconds):.2f}"))
     header = ("column", "episodes", "success", "solved before the plan's end", "invalid output", "failure reasons (episodes)",
-              "mean prompt tokens", "mean completion tokens", "tokens/s", "s/episode")
+              "mean prompt tokens", "mean completion tokens", "tokens/s (sweep)", "tokens/s (one episode)",
+              "episodes/h", "s/episode")
     return Table("Outputs, failures and speed", header, tuple(body),
                  "Solved before the plan's end: successes reached before the plan's last action (VIMA-Bench checks "
                  "success after every step, so a plan can also succeed by trying destinations in turn). "
                  "Invalid output: the model's text held no valid plan (no_valid_plan; for code as policies also "
-                 "program_rejected and program_error). tokens/s: completion "
-                 "tokens over prefill + decode time. s/episode: the whole episode (describe, plan, execute).")
+                 "program_rejected and program_error). tokens/s (sweep) and episodes/h: the column's completion "
+                 "tokens and episodes over its share of the sweep's wall time (episodes in flight together share "
+                 "it), the throughput at any K. tokens/s (one episode): completion tokens over each episode's own "
+                 "prefill + decode time, one sequence's speed. s/episode: the whole episode (describe, plan, "
+                 "execute) from its start to its end, the latency (at K > 1 beside the others in flight).")
 
 
 def tables(results: Results) -> list[Table]:

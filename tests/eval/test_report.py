@@ -71,12 +71,33 @@ def test_outputs_table_counts_invalid_outputs_reasons_tokens_and_speed(run_dir: 
     results, _ = load_results(run_dir)
     outputs = {row[0]: row for row in tables(results)[-1].rows}
     # cot: 10 episodes, 5 successes, 1 invalid; 200 completion tokens over 1 + 4 s of model time each
-    assert outputs[f"{M} cot"][1:] == ("10", "50 %", "0 of 5", "10 %", "task_check_failed 2, wrong_object_moved 2, "
-                                       "no_valid_plan 1", "1000", "200", "40.0", "5.50")
+    header = tables(results)[-1].header
+    one_episode, sweep = header.index("tokens/s (one episode)"), header.index("tokens/s (sweep)")
+    cot = outputs[f"{M} cot"]
+    assert cot[1:8] == ("10", "50 %", "0 of 5", "10 %", "task_check_failed 2, wrong_object_moved 2, no_valid_plan 1",
+                        "1000", "200")
+    assert (cot[one_episode], cot[-1]) == ("40.0", "5.50")
     assert outputs[f"{M} no_cot"][1:5] == ("10", "10 %", "0 of 1", "30 %")
     assert outputs[f"{M} no_cot"][5] == "wrong_object_moved 4, no_valid_plan 3, nothing_picked 2"
-    assert outputs[f"{M} no_cot"][8] == "20.0"
-    assert outputs["oracle"][8] == "-"
+    assert outputs[f"{M} no_cot"][one_episode] == "20.0"
+    # the fixture's episodes overlap in time (5.5 s each, finishing 1-2 s apart): the sweep made more than one
+    # episode's speed, and more episodes per hour than one at a time would
+    assert float(cot[sweep]) > 200 / 5.5 and float(cot[header.index("episodes/h")]) > 3600 / 5.5
+    assert outputs["oracle"][one_episode] == "-"
+
+
+def test_wall_shares_split_the_time_among_the_episodes_in_flight() -> None:
+    from nlap_local.eval.aggregate import wall_shares
+
+    def record(total: float, end: int | None) -> dict[str, object]:
+        finished = None if end is None else f"2026-12-13T10:00:{end:02d}+00:00"
+        return {"seconds": {"total": total}, "finished_at": finished}
+
+    # A runs 0-10 s, B 2-6 s beside it, C 18-20 s alone; D has no finish time and keeps its own seconds
+    shares = wall_shares([record(10, 10), record(4, 6), record(2, 20), record(3, None)])
+    assert shares == pytest.approx([2 + 4 / 2 + 4, 4 / 2, 2, 3])
+    assert sum(shares[:3]) == pytest.approx(12)  # the time something ran: 0-10 and 18-20
+    assert wall_shares([record(5, 5), record(5, 10)]) == pytest.approx([5, 5])  # one at a time: its own seconds
 
 
 def _record(seed: int, success: bool, steps: int, planned: int) -> dict[str, object]:
