@@ -14,14 +14,15 @@ PACKAGE = Path(__file__).resolve().parent.parent / "nlap_local"
 HEAVY = ("pybullet", "torch", "transformers", "llama_cpp", "llguidance")
 
 # core <- env <- sim <- tasks <- perception <- policy <- eval <- benchmarks <- cli; core <- backends (policy
-# receives a Backend). env is the agent/benchmark line: every layer above it may name its types.
+# receives a Backend, and the vlm describer asks one about pictures). env is the agent/benchmark line: every
+# layer above it may name its types.
 BELOW_POLICY = {"core", "env", "sim", "tasks", "perception", "backends", "policy"}
 ALLOWED = {
     "core": {"core"},
     "env": {"core", "env"},
     "sim": {"core", "env", "sim"},
     "tasks": {"core", "env", "sim", "tasks"},
-    "perception": {"core", "env", "sim", "tasks", "perception"},
+    "perception": {"core", "env", "sim", "tasks", "perception", "backends"},
     "backends": {"core", "backends"},
     "policy": BELOW_POLICY,
     # the original VIMA-Bench, reached through a worker process; the task ids' public facts and the vocabulary

@@ -28,6 +28,9 @@ class Capabilities:
     `fast_forward`: tokens the grammar forces can be decoded as one batch (`LocalBackend.fast_forward`).
     `multi_sequence`: several requests can run at once (`BatchBackend.generate_stream`; llama.cpp with
     `LocalOptions.sequences` > 1 decodes them together in one context).
+    `images`: messages may carry pictures (`protocol.ImagePart`); a backend without it refuses them. Over
+    HTTP it means the parts are sent; whether the served model reads them is the server's (a text-only
+    server answers with an error).
     """
 
     constraint: ConstraintMode = "none"
@@ -38,6 +41,7 @@ class Capabilities:
     seeded_sampling: bool = False
     fast_forward: bool = False
     multi_sequence: bool = False
+    images: bool = False
 
     def __post_init__(self) -> None:
         if self.constraint not in CONSTRAINT_MODES:

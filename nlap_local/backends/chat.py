@@ -34,6 +34,10 @@ def render_template(template: str, messages: Sequence[Message], bos_token: str, 
     def raise_exception(message: str) -> None:
         raise BackendError(f"The chat template refused the messages: {message}")
 
+    if any(m.images for m in messages):
+        raise BackendError("This backend renders text-only chat templates, and the messages carry pictures.",
+                           hint="Send pictures to a backend whose capabilities.images is set (a vision model "
+                                "over HTTP, or a transformers image-text-to-text folder).")
     env = ImmutableSandboxedEnvironment(trim_blocks=True, lstrip_blocks=True, extensions=[loopcontrols])
     env.globals["raise_exception"] = raise_exception
     try:

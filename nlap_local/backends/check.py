@@ -12,7 +12,16 @@ from nlap_local.backends.check_report import BackendReport, CheckResult, Status
 from nlap_local.backends.constraint import OutputConstraint, ReasoningPrefix
 from nlap_local.backends.errors import ConstraintError
 from nlap_local.backends.ids import BACKEND_IDS
-from nlap_local.backends.protocol import Backend, Completion, GenerationRequest, LocalBackend, Sampling
+from nlap_local.backends.protocol import (
+    Backend,
+    Completion,
+    GenerationRequest,
+    ImagePart,
+    LocalBackend,
+    Message,
+    Sampling,
+    TextPart,
+)
 
 ANSWER_SCHEMA = {"type": "object", "additionalProperties": False, "required": ["answer"],
                  "properties": {"answer": {"enum": ["yes", "no"]}}}
@@ -21,6 +30,17 @@ QUESTION = ('Objects: id 3 red block at (400, 300); id 5 blue bowl at (1500, 700
             'Is there a red block on the table? Answer with {"answer": "yes"} or {"answer": "no"}.')
 VALIDATION_KINDS = ("no_delimiter", "invalid_json", "schema")
 SHA256 = re.compile(r"^[0-9a-f]{64}$")
+
+
+def _picture() -> bytes:
+    """A 16 x 16 red PNG, the picture the images check sends."""
+    import io
+
+    from PIL import Image
+
+    out = io.BytesIO()
+    Image.new("RGB", (16, 16), (200, 30, 30)).save(out, format="PNG")
+    return out.getvalue()
 
 
 class _Failed(Exception):
@@ -74,7 +94,8 @@ class _Checks:
             ("constrained_output", self.constrained_output), ("free_output", self.free_output),
             ("deterministic", self.deterministic), ("prefix_reuse", self.prefix_reuse),
             ("seeded_sampling", self.seeded_sampling), ("free_reasoning", self.free_reasoning),
-            ("counts_and_timings", self.counts_and_timings), ("token_ids", self.token_ids),
+            ("images", self.images), ("counts_and_timings", self.counts_and_timings),
+            ("token_ids", self.token_ids),
         ]
         if close:
             checks.append(("close", self.close))
@@ -221,6 +242,31 @@ class _Checks:
             return f"refused as capabilities.free_reasoning says: {exc.message}"
         raise _Failed(f"capabilities.free_reasoning is False, yet a {self.caps.constraint!r} request with free "
                       "reasoning did not raise ConstraintError (never loosen a constraint silently)")
+
+    def images(self) -> str:
+        """A request with a picture: answered under the constraint where capabilities.images says so, else
+        refused with a BackendError (a picture must never be dropped silently)."""
+        from nlap_local.backends.errors import BackendError, HttpBackendError
+
+        question = self.constrained.messages[-1]
+        request = replace(self.constrained, messages=(*self.constrained.messages[:-1],
+                                                      Message(question.role, (ImagePart(_picture()), TextPart(question.text)))))
+        if not self.caps.images:
+            try:
+                self.backend.generate(request)
+            except BackendError as exc:
+                return f"refused as capabilities.images says: {exc.message}"
+            raise _Failed("capabilities.images is False, yet a request with a picture did not raise BackendError "
+                          "(never drop a picture silently)")
+        try:
+            done = self.generate("picture", request)
+        except _Failed as failed:
+            if isinstance(failed.__cause__, HttpBackendError):
+                raise _Skipped(f"the server does not read pictures: {failed.__cause__.message}") from None
+            raise
+        if done.parsed is None:
+            raise _Failed(f"a request with a picture does not validate: {done.validation_error} Text: {done.text!r}")
+        return f"a picture and the question: {done.text!r}"
 
     def counts_and_timings(self) -> str:
         if not self.done:

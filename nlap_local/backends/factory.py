@@ -78,3 +78,24 @@ def _backend_name(entry: ModelEntry, backend: str | None) -> str:
         raise BackendError(f"Model '{entry.ref}' does not run on the {name} backend; it lists "
                            f"{', '.join(entry.backends)}.")
     return name
+
+
+def load_vision_backend(model: str, *, options: LocalOptions | None = None) -> Backend:
+    """A backend that reads pictures (`capabilities.images`) for a model reference: a server model over HTTP
+    (a VLM behind llama.cpp's server with its projector, vLLM, Ollama, LM Studio) or a local Hugging Face
+    image-text-to-text folder on the transformers vision backend. A GGUF file or catalog id is refused: the
+    kit's llama.cpp backend reads text only."""
+    entry = resolve_model(model)
+    if entry.format == "server":
+        from nlap_local.backends.openai_http import OpenAIHttpBackend
+
+        return OpenAIHttpBackend(http_config(entry), entry.id, entry.sha256,
+                                 sequences=(options or LocalOptions()).sequences)
+    if entry.format == "hf_folder":
+        from nlap_local.backends.hf_vision import TransformersVisionBackend
+
+        return TransformersVisionBackend.from_entry(entry, options)
+    raise BackendError(f"{entry.ref} is a text model for the kit's llama.cpp backend, which reads no pictures.",
+                       hint="Serve a GGUF vision model with its projector (llama-server -m MODEL.gguf --mmproj "
+                            "MMPROJ.gguf) and name it llama-server/NAME, or name a transformers "
+                            "image-text-to-text folder.")

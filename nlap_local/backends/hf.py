@@ -34,6 +34,18 @@ def _require_hf() -> tuple[Any, Any]:
     return torch, transformers
 
 
+def hf_runtime(options: LocalOptions) -> tuple[Any, Any, Any, int]:
+    """(torch, transformers, llguidance, threads) for a transformers backend: offline unless `options` allow
+    the hub (a missing file must fail, not start a download), torch set to the options' threads."""
+    if not options.allow_online:
+        os.environ["HF_HUB_OFFLINE"] = "1"
+    torch, transformers = _require_hf()
+    llg = require_llguidance("hf")
+    threads = options.threads()
+    torch.set_num_threads(threads)
+    return torch, transformers, llg, threads
+
+
 class TransformersBackend:
     """A causal LM in float32 on CPU. Keeps the KV cache of the last request for prefix reuse."""
 
@@ -44,13 +56,8 @@ class TransformersBackend:
     def __init__(self, folder: Path, model_id: str, model_sha256: str, chat_format: ChatFormat | None,
                  options: LocalOptions | None = None) -> None:
         options = options or LocalOptions()
-        if not options.allow_online:
-            os.environ["HF_HUB_OFFLINE"] = "1"  # a missing file must fail here, not start a download
-        self._torch, transformers = _require_hf()
-        self._llg = require_llguidance("hf")
+        self._torch, transformers, self._llg, self.threads = hf_runtime(options)
         self.model_id, self.model_sha256 = model_id, model_sha256
-        self.threads = options.threads()
-        self._torch.set_num_threads(self.threads)
         try:
             self._tokenizer = transformers.AutoTokenizer.from_pretrained(str(folder))
             self._model = transformers.AutoModelForCausalLM.from_pretrained(str(folder), dtype="float32")

@@ -30,6 +30,7 @@ SPELLINGS = ("a catalog id; a .gguf file (PATH); a Hugging Face folder (PATH); a
              "openai:http://HOST:PORT/v1#NAME, or ollama[:PORT]/NAME, llama-server[:PORT]/NAME, vllm[:PORT]/NAME, "
              "lmstudio[:PORT]/NAME")
 PROBE_TIMEOUT_S = 10.0
+CHAT_TEMPLATE_FILES = ("chat_template.jinja", "chat_template.json")
 
 
 @dataclass(frozen=True)
@@ -185,8 +186,10 @@ def _folder_entry(ref: Reference, folder: Path) -> ModelEntry:
         raise ModelReferenceError(f"{folder} is a folder without a config.json, so it is no Hugging Face model.",
                                   hint="Name a model folder (config.json, safetensors, tokenizer) or a .gguf file.")
     tokenizer = _json(folder / "tokenizer_config.json") or {}
-    if not tokenizer.get("chat_template") and not (folder / "chat_template.jinja").is_file():
-        raise ModelReferenceError(f"{folder} has no chat template (tokenizer_config.json or chat_template.jinja).",
+    # a vision model's processor may keep its template in chat_template.json
+    if not tokenizer.get("chat_template") and not any((folder / f).is_file() for f in CHAT_TEMPLATE_FILES):
+        raise ModelReferenceError(f"{folder} has no chat template (tokenizer_config.json, chat_template.jinja or "
+                                  "chat_template.json).",
                                   hint="Add one to the folder; the kit writes its prompts with it.")
     digest, size = [], 0
     for file in sorted(p for p in folder.rglob("*") if p.is_file() and not p.name.startswith(".")):

@@ -17,7 +17,7 @@ from nlap_local.backends.capabilities import Capabilities
 from nlap_local.backends.errors import BackendError, HttpBackendError
 from nlap_local.backends.http_deadline import MAX_BODY, Deadline, read_capped, retry_after
 from nlap_local.backends.http_dialects import LLAMA_FAMILY, check_dialect, constraint_fields, constraint_mode
-from nlap_local.backends.protocol import Completion, GenerationRequest
+from nlap_local.backends.protocol import Completion, GenerationRequest, Message, TextPart
 
 ENV_PREFIX = "NLAP_OPENAI_"
 RETRIED = ("connection", "server_error", "rate_limited")  # a timeout is not: the next try would likely time out too
@@ -59,6 +59,15 @@ class HttpConfig:
         return cls(**values)
 
 
+def message_content(message: Message) -> str | list[dict[str, Any]]:
+    """A message's `content` as OpenAI's chat API takes it: a string, or text and `image_url` parts (base64 PNG
+    data URLs, which llama.cpp's server with a projector, vLLM, Ollama and LM Studio all read)."""
+    if isinstance(message.content, str):
+        return message.content
+    return [{"type": "text", "text": part.text} if isinstance(part, TextPart) else
+            {"type": "image_url", "image_url": {"url": part.data_url}} for part in message.content]
+
+
 class OpenAIHttpBackend:
     """Chat completions over HTTP. Knows nothing of the server's weights, so `model_sha256` is caller-supplied."""
 
@@ -79,14 +88,14 @@ class OpenAIHttpBackend:
         business (the counts are what it reports), so none of them is promised here."""
         dialect = self.config.dialect
         return Capabilities(constraint=constraint_mode(dialect), free_reasoning=dialect == "gbnf",
-                            multi_sequence=True)
+                            multi_sequence=True, images=True)
 
     def body(self, request: GenerationRequest) -> dict[str, Any]:
         """The JSON body sent for `request` (the constraint in this server's dialect)."""
         s = request.sampling
         body: dict[str, Any] = {
             "model": self.config.model,
-            "messages": [{"role": m.role, "content": m.content} for m in request.messages],
+            "messages": [{"role": m.role, "content": message_content(m)} for m in request.messages],
             "temperature": s.temperature, "top_p": s.top_p, "max_tokens": s.max_tokens, "seed": s.seed,
         }
         if s.stop and request.constraint is None:

@@ -15,16 +15,78 @@ from nlap_local.backends.options import LocalOptions
 ROLES = ("system", "user", "assistant")
 
 
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@dataclass(frozen=True)
+class TextPart:
+    """Text inside a message whose content mixes text and pictures."""
+
+    text: str
+
+
+@dataclass(frozen=True)
+class ImagePart:
+    """A picture inside a message, as PNG bytes. Only a backend whose `capabilities.images` is set takes one."""
+
+    png: bytes = field(repr=False)
+
+    def __post_init__(self) -> None:
+        if not self.png.startswith(PNG_SIGNATURE):
+            raise ValueError("an image part must hold PNG bytes (they start with the PNG signature)")
+
+    @property
+    def sha256(self) -> str:
+        import hashlib
+
+        return hashlib.sha256(self.png).hexdigest()
+
+    @property
+    def data_url(self) -> str:
+        """The picture as an OpenAI-style `image_url` (base64 PNG)."""
+        import base64
+
+        return "data:image/png;base64," + base64.b64encode(self.png).decode("ascii")
+
+
+ContentPart = TextPart | ImagePart
+
+
 @dataclass(frozen=True)
 class Message:
-    """One chat message."""
+    """One chat message: text, or a tuple of text and image parts in reading order."""
 
     role: str
-    content: str
+    content: str | tuple[ContentPart, ...]
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:
             raise ValueError(f"message role must be one of {ROLES}, not {self.role!r}")
+        if not isinstance(self.content, str):
+            if isinstance(self.content, list):
+                object.__setattr__(self, "content", tuple(self.content))
+            if not isinstance(self.content, tuple) or not all(isinstance(p, TextPart | ImagePart) for p in self.content):
+                raise ValueError("message content must be a string or a tuple of TextPart and ImagePart")
+
+    @property
+    def text(self) -> str:
+        """The message's text (its text parts joined)."""
+        if isinstance(self.content, str):
+            return self.content
+        return "".join(p.text for p in self.content if isinstance(p, TextPart))
+
+    @property
+    def images(self) -> tuple[ImagePart, ...]:
+        """The message's pictures, in order (none for a text message)."""
+        return () if isinstance(self.content, str) else tuple(p for p in self.content if isinstance(p, ImagePart))
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready form; pictures by sha256 (what the replay key needs), not by their bytes."""
+        if isinstance(self.content, str):
+            return {"role": self.role, "content": self.content}
+        parts = [{"type": "text", "text": p.text} if isinstance(p, TextPart) else
+                 {"type": "image", "media_type": "image/png", "sha256": p.sha256} for p in self.content]
+        return {"role": self.role, "content": parts}
 
 
 @dataclass(frozen=True)
@@ -63,7 +125,7 @@ class GenerationRequest:
     def to_dict(self) -> dict[str, Any]:
         """A plain, JSON-ready form (the replay cache's key is built from it)."""
         return {
-            "messages": [asdict(m) for m in self.messages],
+            "messages": [m.to_dict() for m in self.messages],
             "constraint": self.constraint.to_dict() if self.constraint else None,
             "sampling": {**asdict(self.sampling), "stop": list(self.sampling.stop)},
         }
@@ -218,7 +280,8 @@ def prefix_order(requests: Sequence[GenerationRequest]) -> list[int]:
     with the same system prompt and example should be adjacent. The sort is stable: ties keep input order.
     """
     def key(index: int) -> tuple[str, ...]:
-        return tuple(f"{m.role}\x00{m.content}" for m in requests[index].messages[:-1])
+        return tuple(f"{m.role}\x00{m.content if isinstance(m.content, str) else json.dumps(m.to_dict())}"
+                     for m in requests[index].messages[:-1])
 
     return sorted(range(len(requests)), key=key)
 

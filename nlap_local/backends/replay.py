@@ -53,10 +53,11 @@ class ReplayBackend:
 
     @property
     def capabilities(self) -> Capabilities:
-        """Those given when built, else the inner backend's, else determinism alone."""
+        """Those given when built, else the inner backend's, else determinism and pictures (a recording)."""
         if self._capabilities is not None:
             return self._capabilities
-        return self.inner.capabilities if self.inner is not None else Capabilities(deterministic=True)
+        # without a model, what was recorded is answered, pictures included (they are keyed by sha256)
+        return self.inner.capabilities if self.inner is not None else Capabilities(deterministic=True, images=True)
 
     def path_for(self, request: GenerationRequest) -> Path:
         """The file that holds (or would hold) the completion for `request`."""

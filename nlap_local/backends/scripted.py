@@ -34,8 +34,9 @@ class ScriptedBackend:
         self._next = 0
         self.requests: list[GenerationRequest] = []  # what was asked, for assertions
         same_every_time = callable(replies) or (cycle and len(set(replies)) == 1)
+        # a script answers a request with pictures as it answers any other (a scripted VLM, in tests)
         self.capabilities = Capabilities(constraint="none", deterministic=same_every_time,
-                                         multi_sequence=sequences > 1)
+                                         multi_sequence=sequences > 1, images=True)
 
     def generate(self, request: GenerationRequest) -> Completion:
         """The next scripted reply (or the callable's answer), validated."""
@@ -45,7 +46,7 @@ class ScriptedBackend:
         if cut:
             text = " ".join(text.split()[: request.sampling.max_tokens])
         parsed, error = request.constraint.check(text) if request.constraint else (None, None)
-        prompt_tokens = sum(len(m.content.split()) for m in request.messages)
+        prompt_tokens = sum(len(m.text.split()) for m in request.messages)
         return Completion(
             text=text, finish_reason="length" if cut else "stop", prompt_tokens=prompt_tokens,
             completion_tokens=len(text.split()), prefill_seconds=0.0, decode_seconds=0.0,

@@ -78,7 +78,8 @@ def _default_out(config: Any) -> Path:
               "+matching, +matching-first, +scN, +closed (e.g. cot+anchored+matching); cap-cot, cap-no_cot: code as policies "
               "(ours). Repeatable.")
 @click.option("--describer", "describers", multiple=True,
-              help="Describer: ground_truth, noisy, or a label with options (noisy:p_shape=0.2,sigma=8). Repeatable.")
+              help="Describer: ground_truth, noisy, learned, pixels, vlm, or a label with options "
+                   "(noisy:p_shape=0.2,sigma=8; vlm:model=llama-server/NAME). Repeatable.")
 @click.option("--describer-option", "-o", "describer_options", multiple=True, metavar="KEY=VALUE",
               help="An option for every --describer given (noisy: p_texture, p_shape, p_drop, sigma, "
                    "sigma_rotation, base). Repeatable; for differently configured describers use labels.")

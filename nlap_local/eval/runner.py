@@ -186,8 +186,9 @@ class PlannerCells:
 
         condition = "baseline" if cell.condition == NO_CONDITION else cell.condition
         from nlap_local.backends.modelref import model_slug
+        from nlap_local.perception import describer_folder
 
-        folder = self.run_dir / "transcripts" / model_slug(cell.model) / condition / cell.describer
+        folder = self.run_dir / "transcripts" / model_slug(cell.model) / condition / describer_folder(cell.describer)
         if cell.bench != KIT:
             folder = folder / cell.bench
         keep = ("model", "model_sha256", "backend", "condition", "prompt_hash", "package_version", "git_revision")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -27,11 +28,13 @@ DESCRIBERS = LazyRegistry("describer", {
     "noisy": _P + "noisy:Noisy",
     "learned": _P + "learned:Learned",
     "pixels": _P + "pixels:Pixels",
+    "vlm": _P + "vlm:Vlm",
 }, aliases={"gt": "ground_truth", "mock": "ground_truth"})
 OPTIONS_MARK = ":"  # "noisy:p_shape=0.2,sigma=8": a describer's name, then its options
+FOLDER_SAFE = re.compile(r"[A-Za-z0-9_.:=,+-]+")
 
 __all__ = ["DESCRIBERS", "SPACE_HEIGHT", "SPACE_WIDTH", "DescriberSpec", "EpisodeDescription", "Extent",
-           "ImageDescription", "ObjectDescription", "Point", "describe", "describer", "describer_spec"]
+           "ImageDescription", "ObjectDescription", "Point", "describe", "describer", "describer_folder", "describer_spec"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,16 @@ class DescriberSpec:
     def make(self) -> Describer:
         """The configured describer."""
         return describer(self.name, **dict(self.options))
+
+
+def describer_folder(label: str) -> str:
+    """A folder name for a describer's label: the label where it is safe as one, else its name and a hash of it
+    (a `vlm:model=openai:http://...` label holds slashes)."""
+    if FOLDER_SAFE.fullmatch(label):
+        return label
+    from nlap_local.core.hashing import sha256_text
+
+    return f"{label.partition(OPTIONS_MARK)[0]}-{sha256_text(label)[:8]}"
 
 
 def describer_spec(name: str, options: dict[str, object] | None = None) -> DescriberSpec:

@@ -46,19 +46,26 @@ def crop_views(front: CameraImage, top: CameraImage | None, bodies: list[int]) -
 
 def crop_one(image: CameraImage, body: int) -> tuple[np.ndarray, np.ndarray] | None:
     """(4, CROP, CROP) uint8 RGB + mask of one body, bilinear from a square around its box, and its log sizes."""
+    cut = _square(image, body, CROP)
+    if cut is None:
+        return None
+    out, extent = cut
+    return (np.clip(out + 0.5, 0, 255).astype(np.uint8).transpose(2, 0, 1), np.log(np.array(extent, np.float32)))
+
+
+def _square(image: CameraImage, body: int, side: int) -> tuple[np.ndarray, tuple[int, int, int]] | None:
+    """(side, side, 4) float RGB + mask (0-255) of one body sampled from a square around its box with MARGIN
+    pixels of context, and the box's height, width and pixel count; None when the body is not in the image."""
     mask = image.segm == body
     rows, cols = np.nonzero(mask)
     if len(rows) == 0:
         return None
     r0, r1, c0, c1 = rows.min(), rows.max(), cols.min(), cols.max()
-    side = max(r1 - r0, c1 - c0) + 1 + 2 * MARGIN
-    centre_r, centre_c = (r0 + r1) / 2, (c0 + c1) / 2
-    steps = (np.arange(CROP) + 0.5) * side / CROP - side / 2
+    square = max(r1 - r0, c1 - c0) + 1 + 2 * MARGIN
+    steps = (np.arange(side) + 0.5) * square / side - square / 2
     planes = np.concatenate([image.rgb, mask[:, :, None].astype(np.uint8) * 255], axis=2).astype(np.float32)
-    out = _bilinear(planes, centre_r + steps, centre_c + steps)
-    h, w = r1 - r0 + 1, c1 - c0 + 1
-    return (np.clip(out + 0.5, 0, 255).astype(np.uint8).transpose(2, 0, 1),
-            np.log(np.array([h, w, len(rows)], np.float32)))
+    out = _bilinear(planes, (r0 + r1) / 2 + steps, (c0 + c1) / 2 + steps)
+    return out, (int(r1 - r0 + 1), int(c1 - c0 + 1), len(rows))
 
 
 def _bilinear(planes: np.ndarray, rs: np.ndarray, cs: np.ndarray) -> np.ndarray:
@@ -74,3 +81,14 @@ def _bilinear(planes: np.ndarray, rs: np.ndarray, cs: np.ndarray) -> np.ndarray:
     bottom = padded[r_hi][:, c_lo] * (1 - fc) + padded[r_hi][:, c_hi] * fc
     out: np.ndarray = top * (1 - fr) + bottom * fr
     return out
+
+
+def object_picture(image: CameraImage, body: int, side: int, *, cutout: bool = True) -> np.ndarray | None:
+    """(side, side, 3) uint8 RGB of one body from a square around its box, for a model that reads pictures;
+    with `cutout` what lies outside the body's mask is white, so neighbours are not read as the object."""
+    cut = _square(image, body, side)
+    if cut is None:
+        return None
+    out = cut[0]
+    rgb = np.where(out[:, :, 3:] >= 128, out[:, :, :3], 255.0) if cutout else out[:, :, :3]
+    return np.clip(rgb + 0.5, 0, 255).astype(np.uint8)

@@ -53,7 +53,7 @@ class FakeLocal(Broken):
         self._extra = extra_tokens
 
     def tokenize_prompt(self, request: GenerationRequest) -> list[int]:
-        return list(range(sum(len(m.content.split()) for m in request.messages) + self._extra))
+        return list(range(sum(len(m.text.split()) for m in request.messages) + self._extra))
 
     def reset(self) -> None:
         """Nothing is kept between requests."""
@@ -96,6 +96,10 @@ CASES: list[tuple[str, Broken, str, str]] = [
      "did not raise ConstraintError"),
     ("a local backend whose tokenizer disagrees", FakeLocal(extra_tokens=1), "local_surface", "tokenize_prompt gave"),
     ("fast-forward on without the capability", FakeLocal(fast_forward=True), "local_surface", "fast_forward is on"),
+    ("drops pictures it cannot read", Broken(caps=Capabilities(deterministic=True)), "images",
+     "never drop a picture"),
+    ("claims pictures, answers them badly", Broken(replies=lambda r: "not json" if r.messages[-1].images else answer(r)),
+     "images", "does not validate"),
     ("no model id", Broken(model_id=""), "identity", "model_id"),
     ("a local backend without its weights' sha256", FakeLocal(sha256=""), "identity", "sha256"),
 ]
@@ -159,7 +163,7 @@ def test_a_failing_generate_is_a_reason_not_a_crash() -> None:
 def test_raise_for_failures_carries_the_report() -> None:
     check_backend(Broken()).raise_for_failures()  # a passing report does not raise
     with pytest.raises(BackendCheckError) as caught:
-        check_backend(Broken(caps=Capabilities(prefix_reuse=True))).raise_for_failures()
+        check_backend(Broken(caps=Capabilities(prefix_reuse=True, images=True))).raise_for_failures()
     assert isinstance(caught.value, BackendError)
     assert "FAIL  prefix_reuse" in str(caught.value) and "Fix the failed checks (prefix_reuse)" in str(caught.value)
 

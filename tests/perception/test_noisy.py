@@ -122,7 +122,7 @@ def test_bad_options_are_one_paragraph_errors() -> None:
             describer("noisy", **bad)
     with pytest.raises(NlapError, match="rotation"):
         describer("ground_truth", rotation="maybe")
-    assert set(DESCRIBERS) == {"ground_truth", "noisy", "learned", "pixels"}
+    assert set(DESCRIBERS) == {"ground_truth", "noisy", "learned", "pixels", "vlm"}
     assert dataclasses.is_dataclass(describer("noisy")) and describer("gt") == describer("ground_truth")
 
 
