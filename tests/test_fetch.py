@@ -186,8 +186,11 @@ def test_falls_back_to_the_next_source(nlap_home: Path, tmp_path: Path) -> None:
 
 
 def test_hub_source_offline_is_a_clear_error(nlap_home: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import huggingface_hub  # noqa: F401  (the hf extra is part of `make test`)
+    import huggingface_hub.constants  # the hf extra is part of `make test`
+
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    # the client reads the variable once, at import: without this it tried the network for 20 s
+    monkeypatch.setattr(huggingface_hub.constants, "HF_HUB_OFFLINE", True)
     monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))
     entry = make_entry(tmp_path, b"x" * 10, (HfSource("nobody/nothing-GGUF", "nothing.gguf"),))
     with pytest.raises(FetchError, match="needs network access to the hub"):
