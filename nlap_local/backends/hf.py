@@ -46,6 +46,19 @@ def hf_runtime(options: LocalOptions) -> tuple[Any, Any, Any, int]:
     return torch, transformers, llg, threads
 
 
+def decode_tokens(logits: Any, forward: Any, processor: Any, picker: TokenPicker, collector: TextCollector,
+                  eos: set[int]) -> None:
+    """The decode loop of both transformers backends: mask `logits`, pick a token, hand it to `collector`,
+    and until it says stop, `forward(token)` for the next logits."""
+    while True:
+        if processor is not None:
+            logits = processor(None, logits[None, :])[0]
+        token = picker.pick(logits.numpy(), None)
+        if collector.step(token, token in eos) is not StepResult.CONTINUE:
+            return
+        logits = forward(token)
+
+
 class TransformersBackend:
     """A causal LM in float32 on CPU. Keeps the KV cache of the last request for prefix reuse."""
 
@@ -138,13 +151,7 @@ class TransformersBackend:
         with torch.inference_mode():
             reused, logits = self._prefill(prompt)
             first = time.perf_counter()
-            while True:
-                if processor is not None:
-                    logits = processor(None, logits[None, :])[0]
-                token = picker.pick(logits.numpy(), None)
-                if collector.step(token, token in self._eos) is not StepResult.CONTINUE:
-                    break
-                logits = self._forward([token])
+            decode_tokens(logits, lambda token: self._forward([token]), processor, picker, collector, self._eos)
         end = time.perf_counter()
         # the first token came out of the prefill; decode time starts after it
         return finish_completion(collector, request, self.name, self.model_id, len(prompt), reused,

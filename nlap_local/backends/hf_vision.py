@@ -10,10 +10,10 @@ from typing import Any
 from nlap_local.backends.capabilities import Capabilities
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.constraint import OutputConstraint
-from nlap_local.backends.decode_loop import StepResult, TextCollector, finish_completion
+from nlap_local.backends.decode_loop import TextCollector, finish_completion
 from nlap_local.backends.errors import BackendError
 from nlap_local.backends.guidance import MaskerCache, TokenMasker
-from nlap_local.backends.hf import hf_runtime
+from nlap_local.backends.hf import decode_tokens, hf_runtime
 from nlap_local.backends.options import LocalOptions
 from nlap_local.backends.protocol import Completion, GenerationRequest, Message, TextPart
 from nlap_local.backends.sampling import TokenPicker
@@ -103,14 +103,12 @@ class TransformersVisionBackend:
             cache = DynamicCache()
             logits = self._model(**inputs, cache=cache, use_cache=True).logits[0, -1].float()
             first = time.perf_counter()
-            while True:
-                if processor is not None:
-                    logits = processor(None, logits[None, :])[0]
-                token = picker.pick(logits.numpy(), None)
-                if collector.step(token, token in self._eos) is not StepResult.CONTINUE:
-                    break
+
+            def forward(token: int) -> Any:
                 ids = torch.tensor([[token]], dtype=torch.long)
-                logits = self._model(input_ids=ids, cache=cache, use_cache=True).logits[0, -1].float()
+                return self._model(input_ids=ids, cache=cache, use_cache=True).logits[0, -1].float()
+
+            decode_tokens(logits, forward, processor, picker, collector, self._eos)
         end = time.perf_counter()
         return finish_completion(collector, request, self.name, self.model_id, prompt_tokens, 0, first - start,
                                  end - first)

@@ -19,6 +19,7 @@ from nlap_local.sim.vocab import EXTRA_TEXTURES, SHAPES, TEXTURES
 if TYPE_CHECKING:
     import numpy as np
 
+    from nlap_local.backends.constraint import OutputConstraint
     from nlap_local.backends.protocol import Backend, GenerationRequest
     from nlap_local.env.view import CameraImage, EpisodeView
 
@@ -39,6 +40,14 @@ def answer_schema(with_rotation: bool) -> dict[str, Any]:
     if with_rotation:
         properties["rotation"] = {"type": "integer", "minimum": 0, "maximum": 359}
     return {"type": "object", "properties": properties, "required": list(properties), "additionalProperties": False}
+
+
+@cache
+def answer_constraint(with_rotation: bool) -> OutputConstraint:
+    """`answer_schema` as an output constraint, checked against the meta-schema once, not once per object."""
+    from nlap_local.backends.constraint import OutputConstraint
+
+    return OutputConstraint.from_schema(answer_schema(with_rotation), name="object")
 
 
 @dataclass(frozen=True)
@@ -126,7 +135,6 @@ class Vlm:
 
     def request(self, front: CameraImage, top: CameraImage | None, body: int, with_yaw: bool) -> GenerationRequest:
         """The question about one segment: its cut-out picture(s), then the text, answered as `answer_schema`."""
-        from nlap_local.backends.constraint import OutputConstraint
         from nlap_local.backends.protocol import GenerationRequest, ImagePart, Message, Sampling, TextPart
 
         pictures = [object_picture(front, body, self.side, cutout=self.cutout)]
@@ -134,8 +142,8 @@ class Vlm:
             pictures.append(object_picture(top, body, self.side, cutout=self.cutout))
         parts: list[ImagePart | TextPart] = [ImagePart(png_bytes(p)) for p in pictures if p is not None]
         parts.append(TextPart(question(len(parts) > 1, with_yaw)))
-        constraint = OutputConstraint.from_schema(answer_schema(with_yaw), name="object")
-        return GenerationRequest((Message("user", tuple(parts)),), constraint, Sampling(max_tokens=self.max_tokens))
+        return GenerationRequest((Message("user", tuple(parts)),), answer_constraint(with_yaw),
+                                 Sampling(max_tokens=self.max_tokens))
 
 
 def _floor_or_table(image: CameraImage, body: int) -> bool:
