@@ -15,6 +15,45 @@ from nlap_local.backends.protocol import Completion, GenerationRequest, common_p
 # A job: the request, its prompt tokens and its grammar masker (None: unconstrained).
 Job = tuple[GenerationRequest, list[int], TokenMasker | None]
 
+# Batch-invariant mode (docs/backends.md, "Batch-invariant decoding"). llama.cpp's CPU matrix products take a
+# kernel path by the rows of a call (measured: 1 | 2-3 | 4 | 8, 16, 24, 32 rows give four classes of results
+# for Q4_K_M), so every decode step has a multiple of ROW_TILE rows, at least ROW_TILE, each with logits; and
+# a prompt's cells depend on where its prefill was cut, so prompts are evaluated in chunks that end at
+# multiples of PREFILL_CUT positions, and a held prefix is reused only up to such a cut.
+ROW_TILE = 8
+PREFILL_CUT = 64
+PAD_TOKEN = 0  # what a padding row decodes (any id: a row's result never depends on the other rows' content)
+
+
+def step_rows(n_seq: int) -> int:
+    """The rows of a batch-invariant decode step that spans `n_seq` slots: a multiple of ROW_TILE, at least
+    ROW_TILE (so also the streams a batch-invariant context of `n_seq` slots has)."""
+    return max(ROW_TILE, -(-n_seq // ROW_TILE) * ROW_TILE)
+
+
+def step_window(running: list[int], streams: int, invariant: bool) -> list[int]:
+    """The streams a decode step has a row in, in order. The default mode: the running slots. Invariant
+    mode: one run of consecutive streams (llama.cpp decodes a batch over separate streams as one ubatch
+    only when its sequence ids run consecutively), the running slots and the idle ones between them,
+    widened to `step_rows` of that span inside the `streams` there are."""
+    if not invariant:
+        return sorted(running)
+    low, high = min(running), max(running) + 1
+    rows = step_rows(high - low)
+    low = min(low, streams - rows)
+    return list(range(low, low + rows))
+
+
+def prefill_cuts(start: int, end: int, cut: int) -> list[tuple[int, int]]:
+    """The [from, to) pieces that evaluate positions start .. end - 1, each ending at a multiple of `cut`
+    (or at `end`)."""
+    pieces, at = [], start
+    while at < end:
+        stop = min(end, (at // cut + 1) * cut)
+        pieces.append((at, stop))
+        at = stop
+    return pieces
+
 
 @dataclass
 class _Sequence:
@@ -39,8 +78,15 @@ class MultiSequenceContext:
     """A llama.cpp context of `n_seq` slots, each sequence with its own KV stream of `n_ctx_seq` cells.
 
     `stream(jobs)` keeps up to `n_seq` requests decoding together (continuous batching): whenever a slot is
-    free the next job joins, and every step decodes one token of each running sequence (plus the tokens its
-    grammar forces) in one `llama_decode`.
+    free the next job joins, and every step decodes one token of each running sequence in one `llama_decode`
+    (tokens a grammar forces are fed one a step, so every sequence has one row), in slot order: llama.cpp
+    decodes a batch over separate streams as one ubatch only when its sequence ids run consecutively and
+    each has as many tokens as the others, and cuts it into one ubatch per such run otherwise.
+
+    With `invariant`, every step has a multiple of ROW_TILE rows, at least ROW_TILE (padding rows in idle
+    slots, and with fewer than ROW_TILE slots in streams kept for padding only), and asks for every row's
+    logits, and prompts are evaluated in chunks cut at fixed positions: a sequence's text is then the same at
+    any `n_seq` and beside any other sequences.
 
     One more sequence holds the last admitted prompt (minus its last token). A new prompt evaluates only
     what it does not share with it, in that sequence, which is then copied into the new sequence's stream.
@@ -55,27 +101,32 @@ class MultiSequenceContext:
 
     def __init__(self, llama_cpp: Any, model: Any, vocab: Any, n_vocab: int, n_ctx_seq: int, n_seq: int,
                  threads: int, detokenize: Callable[[list[int]], bytes], fast_forward: bool,
-                 n_batch: int = 512) -> None:
+                 n_batch: int = 512, invariant: bool = False) -> None:
         import numpy as np
 
         self._llama_cpp, self._np = llama_cpp, np
         self._vocab, self.n_vocab = vocab, n_vocab
         self.n_seq, self.n_ctx_seq, self._n_batch = n_seq, n_ctx_seq, n_batch
         self._detokenize = detokenize
-        self.fast_forward = fast_forward
-        self._hold_seq = n_seq  # sequence ids 0 .. n_seq - 1 are slots
+        self.fast_forward, self.invariant = fast_forward, invariant
+        # streams 0 .. n_seq - 1 are slots, then (invariant mode) streams that only ever hold padding rows
+        self._streams = step_rows(n_seq) if invariant else n_seq
+        self._hold_seq = self._streams
+        self._cut = PREFILL_CUT if invariant else n_batch
         params = llama_cpp.llama_context_default_params()
-        params.n_ctx, params.n_batch, params.n_ubatch = n_ctx_seq * (n_seq + 1), n_batch, n_batch
-        params.n_seq_max, params.kv_unified = n_seq + 1, False
+        params.n_ctx, params.n_batch, params.n_ubatch = n_ctx_seq * (self._streams + 1), n_batch, n_batch
+        params.n_seq_max, params.kv_unified = self._streams + 1, False
         params.n_threads = params.n_threads_batch = threads
         self._ctx = llama_cpp.llama_init_from_model(model, params)
         if not self._ctx:
-            raise BackendError(f"llama.cpp could not create a context for {n_seq + 1} sequences of {n_ctx_seq} "
-                               "cells.")
+            raise BackendError(f"llama.cpp could not create a context for {self._streams + 1} sequences of "
+                               f"{n_ctx_seq} cells.")
         self._memory = llama_cpp.llama_get_memory(self._ctx)
         self._batch = llama_cpp.llama_batch_init(n_batch, 0, 1)
         self._held: list[int] = []  # the tokens the hold sequence has, in order
-        self._kept: list[list[int]] = [[] for _ in range(n_seq)]  # the tokens each slot's stream has, in order
+        self._kept: list[list[int]] = [[] for _ in range(self._streams)]  # each stream's tokens, in order
+        self._prefilled = [0] * self._streams  # how many of them a prefill wrote (the rest: decode steps)
+        self.rows = {"prefill": 0, "decode": 0, "padding": 0}  # rows decoded since creation, by kind
 
     def stream(self, jobs: Iterable[Job], backend: str, model: str) -> Iterator[tuple[int, Completion | Exception]]:
         """(index in `jobs`, completion) for every job, in the order they finish (ContextWindowFull for a job
@@ -107,6 +158,8 @@ class MultiSequenceContext:
                     return
                 self._decode_step(active)
                 for s in list(active):
+                    if s.pending:  # tokens its grammar forced are still being fed
+                        continue
                     if self._pick(s):
                         active.remove(s)
                         free.append(s.seq)
@@ -124,37 +177,61 @@ class MultiSequenceContext:
         batch."""
         admitted = time.perf_counter()
         body = prompt[:-1]
-        own, keep = common_prefix_length(self._kept[seq], body), common_prefix_length(self._held, body)
+        own = common_prefix_length(self._kept[seq], body)
+        keep = common_prefix_length(self._held, body)
+        if self.invariant:  # reuse only what a prefill wrote, up to a cut, so a cold start writes the same
+            own, keep = self._aligned(min(own, self._prefilled[seq])), self._aligned(keep)
         if own > keep:  # the slot goes on from its last request (a closed loop's next round)
-            self._trim(seq, own)
-            self._decode([(t, own + i, seq, False) for i, t in enumerate(body[own:])])
+            self._evaluate(body, own, seq)
             keep = own
         else:
-            self._trim(self._hold_seq, keep)
-            del self._held[keep:]
-            self._decode([(t, keep + i, self._hold_seq, False) for i, t in enumerate(body[keep:])])
-            self._held.extend(body[keep:])
+            self._evaluate(body, keep, self._hold_seq)
+            self._held = list(body)
             self._trim(seq, 0)
             # between streams llama.cpp copies a whole sequence (the data moves before the next decode)
             self._llama_cpp.llama_memory_seq_cp(self._memory, self._hold_seq, seq, -1, -1)
-        self._kept[seq] = list(body)
+        self._kept[seq], self._prefilled[seq] = list(body), len(body)
         collector = TextCollector(self._detokenize, request, masker)
         return _Sequence(index, seq, request, prompt, masker, collector, picker, reused=keep,
                          admitted_at=admitted, pos=len(body), pending=[prompt[-1]])
 
+    def _aligned(self, n: int) -> int:
+        return n - n % self._cut
+
+    def _evaluate(self, tokens: list[int], start: int, seq: int) -> None:
+        """Evaluate tokens[start:] into sequence `seq` (dropping what it held from `start` on), in pieces that
+        end at multiples of the prefill cut."""
+        self._trim(seq, start)
+        for first, stop in prefill_cuts(start, len(tokens), self._cut):
+            self.rows["prefill"] += stop - first
+            self._decode_chunk([(t, first + i, seq, False) for i, t in enumerate(tokens[first:stop])])
+
     # -- decoding --------------------------------------------------------------------------------------------
     def _decode_step(self, active: list[_Sequence]) -> None:
-        """Decode every sequence's pending tokens in one batch, each sequence's last one with logits."""
-        items = []
-        for s in active:
-            last = len(s.pending) - 1
-            items += [(t, s.pos + i, s.seq, i == last) for i, t in enumerate(s.pending)]
-        rows = self._decode(items)
-        for s, row in zip(active, rows, strict=True):
-            s.pos += len(s.pending)
-            self._kept[s.seq] += s.pending
-            s.logits_row = row
-            s.pending = []
+        """Decode one pending token of every running sequence in one batch, in slot order (invariant mode:
+        with padding rows in the idle streams of the step's window)."""
+        by_slot = {s.seq: s for s in active}
+        items, pads = [], []
+        for slot in step_window(list(by_slot), self._streams, self.invariant):
+            s = by_slot.get(slot)
+            if s is None:
+                end = len(self._kept[slot])
+                if end >= self.n_ctx_seq:  # no cell left for a padding row: forget what the slot kept
+                    self._trim(slot, 0)
+                    self._kept[slot], self._prefilled[slot], end = [], 0, 0
+                items.append((PAD_TOKEN, end, slot, self.invariant))
+                pads.append((slot, end))
+                continue
+            token = s.pending.pop(0)
+            s.logits_row = len(items)
+            items.append((token, s.pos, slot, self.invariant or not s.pending))
+            s.pos += 1
+            self._kept[slot].append(token)
+        self._decode_chunk(items)
+        self.rows["padding"] += len(pads)
+        self.rows["decode"] += len(items) - len(pads)
+        for slot, end in pads:
+            self._trim(slot, end)
 
     def _pick(self, s: _Sequence) -> bool:
         """Sample the sequence's next token from its logits row and take the tokens its grammar forces;
@@ -179,26 +256,6 @@ class MultiSequenceContext:
         return finish_completion(s.collector, s.request, backend, model, len(s.prompt), s.reused,
                                  first - s.admitted_at, time.perf_counter() - first)
 
-    def _decode(self, items: list[tuple[int, int, int, bool]]) -> list[int]:
-        """Decode (token, position, sequence, wants logits) items; returns the output rows of the items that
-        want logits, in their order. Past n_batch items, the ones that want logits are decoded last and
-        together (a decode overwrites the previous one's logits), the others before them, n_batch at a time;
-        each sequence's tokens keep their order."""
-        if not items:
-            return []
-        if len(items) <= self._n_batch:  # the usual step: one decode for everything
-            self._decode_chunk(items)
-            return [i for i, item in enumerate(items) if item[3]]
-        plain = [i for i in items if not i[3]]
-        wanted = [i for i in items if i[3]]
-        if len(wanted) > self._n_batch:
-            raise BackendError(f"More than {self._n_batch} sequences want logits in one step.")
-        for start in range(0, len(plain), self._n_batch):
-            self._decode_chunk(plain[start: start + self._n_batch])
-        if wanted:
-            self._decode_chunk(wanted)
-        return list(range(len(wanted)))
-
     def _decode_chunk(self, chunk: list[tuple[int, int, int, bool]]) -> None:
         llama_cpp, batch = self._llama_cpp, self._batch
         batch.n_tokens = len(chunk)
@@ -221,7 +278,8 @@ class MultiSequenceContext:
         """Forget every sequence's KV state, the held prefix included."""
         self._llama_cpp.llama_memory_clear(self._memory, True)
         self._held.clear()
-        self._kept = [[] for _ in range(self.n_seq)]
+        self._kept = [[] for _ in range(self._streams)]
+        self._prefilled = [0] * self._streams
 
     def close(self) -> None:
         ctx, self._ctx = self._ctx, None

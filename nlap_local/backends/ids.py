@@ -32,6 +32,8 @@ TABLE = (
 BACKEND_IDS = tuple(b.id for b in TABLE)
 RUNS: dict[str, Runs] = {b.id: b.runs for b in TABLE}
 LOCAL_BACKENDS = tuple(b.id for b in TABLE if b.runs == "local")  # load a catalog file: from_entry
+# a server batches requests as it likes, so a sweep's batch_invariant cannot hold there
+SERVER_BATCHED = frozenset(b.id for b in TABLE if b.runs == "server")
 CATALOG_BACKENDS = tuple(b.id for b in TABLE if b.runs != "script")  # what a catalog entry may list
 BACKENDS = LazyRegistry("backend", {b.id: b.target for b in TABLE},
                         aliases={alias: b.id for b in TABLE for alias in b.aliases})

@@ -69,6 +69,7 @@ class LlamaCppBackend:
         self._lltokenizer: Any = None  # built on first constrained request (~0.3-1 s), then kept
         self._maskers = MaskerCache(self.build_masker)
         self.sequences = options.sequences
+        self.batch_invariant = options.batch_invariant
         self._seq_ctx = options.context(entry.context_length)  # KV cells of each batched sequence
         self._multi: MultiSequenceContext | None = None  # created by the first generate_stream
 
@@ -100,8 +101,15 @@ class LlamaCppBackend:
 
         The loop talks to llama.cpp directly (one `llama_decode` per step, logits read in place), so the
         kit adds little beyond the model's own work. Tokens the grammar forces are decoded together in
-        one batch when `fast_forward` is on: they cost one step instead of one each.
+        one batch when `fast_forward` is on: they cost one step instead of one each. In batch-invariant mode
+        the request runs alone through the batch context instead, in its fixed-shape steps.
         """
+        if self.batch_invariant:
+            # drained, not left suspended: a stream closed midway forgets the held prefix
+            [(_, answer)] = list(self.generate_stream([request]))
+            if isinstance(answer, Exception):
+                raise answer
+            return answer
         masker = self._maskers.get(request.constraint) if request.constraint else None
         prompt = self.tokenize_prompt(request)
         if len(prompt) + request.sampling.max_tokens > self.n_ctx:
@@ -138,15 +146,16 @@ class LlamaCppBackend:
         """Completions as they finish, `sequences` decoded together in a second context with a KV stream
         of n_ctx cells per sequence (continuous batching: a finished sequence's slot takes the next request
         at once; the prompts' shared prefix is evaluated once). With `sequences` 1 this is `generate` one
-        after another."""
-        if self.sequences == 1:
+        after another, unless batch-invariant (then the batch context runs one sequence)."""
+        if self.sequences == 1 and not self.batch_invariant:
             for index, request in enumerate(requests):
                 yield index, self.generate(request)
             return
         if self._multi is None:
             self._multi = MultiSequenceContext(
                 self._llama_cpp, self._llm.model, self._vocab, self.n_vocab, self._seq_ctx, self.sequences,
-                self.threads, lambda ids: self._llm.detokenize(ids), self.fast_forward)
+                self.threads, lambda ids: self._llm.detokenize(ids), self.fast_forward,
+                invariant=self.batch_invariant)
 
         def jobs() -> Iterator[Job]:
             for request in requests:
@@ -154,6 +163,10 @@ class LlamaCppBackend:
                 yield request, self.tokenize_prompt(request), masker
 
         yield from self._multi.stream(jobs(), self.name, self.model_id)
+
+    def batch_rows(self) -> dict[str, int]:
+        """Rows the batch context has decoded, by kind (prefill, decode, padding); empty before its first use."""
+        return dict(self._multi.rows) if self._multi is not None else {}
 
     def _prefill(self, prompt: list[int]) -> int:
         """Keep the longest cached prefix, evaluate the rest; returns how many prompt tokens were reused."""

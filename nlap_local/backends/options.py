@@ -29,6 +29,8 @@ class LocalOptions:
     verbose: bool = False
     fast_forward: bool = True  # llama.cpp: decode tokens the grammar forces as one batch
     sequences: int = 1  # requests served at once: llama.cpp decodes them together (`generate_stream`)
+    # llama.cpp: every request decoded in fixed-shape steps, so its text is the same at any `sequences`
+    batch_invariant: bool = False
 
     def __post_init__(self) -> None:
         if not 1 <= self.sequences <= 64:

@@ -85,17 +85,24 @@ class RawBatchLlama:
     code: a free slot takes the next job at once (the free slot whose kept stream shares most with it); the
     part of its prompt that differs from the held one is evaluated in a hold sequence and copied to the slot,
     or, where the slot's own stream shares more, evaluated in the slot; each step is one `llama_decode` of
-    one completion token per running sequence, then an argmax of each row."""
+    one completion token per running sequence in slot order (a padding row in each idle slot between them),
+    then an argmax of each row. `invariant` follows the kit's batch-invariant layout: every step's rows are
+    a multiple of ROW_TILE (`step_window`), all with logits, and prefills are cut at multiples of
+    PREFILL_CUT."""
 
-    def __init__(self, path: Path, n_ctx_seq: int, n_seq: int, n_threads: int) -> None:
+    def __init__(self, path: Path, n_ctx_seq: int, n_seq: int, n_threads: int, invariant: bool = False) -> None:
         import llama_cpp
         import numpy as np
 
+        from nlap_local.backends.batch_decode import PREFILL_CUT, step_rows
+
         self._llama_cpp, self._np = llama_cpp, np
         self._llm = llama_cpp.Llama(str(path), n_ctx=256, n_threads=n_threads, verbose=False)  # the weights
+        self._streams = step_rows(n_seq) if invariant else n_seq
+        self._invariant, self._cut = invariant, PREFILL_CUT if invariant else 512
         params = llama_cpp.llama_context_default_params()
-        params.n_ctx, params.n_batch, params.n_ubatch = n_ctx_seq * (n_seq + 1), 512, 512
-        params.n_seq_max, params.kv_unified = n_seq + 1, False
+        params.n_ctx, params.n_batch, params.n_ubatch = n_ctx_seq * (self._streams + 1), 512, 512
+        params.n_seq_max, params.kv_unified = self._streams + 1, False
         params.n_threads = params.n_threads_batch = n_threads
         self._ctx = llama_cpp.llama_init_from_model(self._llm.model, params)
         self._memory = llama_cpp.llama_get_memory(self._ctx)
@@ -103,14 +110,16 @@ class RawBatchLlama:
         self._n_vocab = int(self._llm.n_vocab())
         self.n_seq = n_seq
         self._held: list[int] = []
-        self._kept: list[list[int]] = [[] for _ in range(n_seq)]
+        self._kept: list[list[int]] = [[] for _ in range(self._streams)]
+        self._prefilled = [0] * self._streams
 
     def replay(self, jobs: list[tuple[list[int], list[int]]]) -> float:
         """Seconds for every (prompt, completion tokens) job, `n_seq` at a time (the last completion token
         of each is produced, never fed back)."""
+        from nlap_local.backends.batch_decode import PAD_TOKEN, step_window
         from nlap_local.backends.protocol import common_prefix_length
 
-        llama_cpp, hold = self._llama_cpp, self.n_seq
+        llama_cpp, hold = self._llama_cpp, self._streams
         pending = list(enumerate(jobs))
         running: dict[int, list[int]] = {}  # slot -> [position, tokens fed, job index]
         start = time.perf_counter()
@@ -123,6 +132,9 @@ class RawBatchLlama:
                 slot = max(free, key=shared.__getitem__)
                 free.remove(slot)
                 own, keep = shared[slot], common_prefix_length(self._held, body)
+                if self._invariant:
+                    own = min(own, self._prefilled[slot]) // self._cut * self._cut
+                    keep = keep // self._cut * self._cut
                 if own > keep:
                     self._evaluate(body, own, slot)
                 else:
@@ -130,17 +142,25 @@ class RawBatchLlama:
                     self._held = list(body)
                     llama_cpp.llama_memory_seq_rm(self._memory, slot, -1, -1)
                     llama_cpp.llama_memory_seq_cp(self._memory, hold, slot, -1, -1)
-                self._kept[slot] = list(body)
+                self._kept[slot], self._prefilled[slot] = list(body), len(body)
                 running[slot] = [len(body), -1, index]
-            items = []
-            for slot, (pos, fed, index) in sorted(running.items()):
+            items, rows, pads = [], {}, []
+            for slot in step_window(list(running), self._streams, self._invariant):
+                if slot not in running:
+                    pads.append((slot, len(self._kept[slot])))
+                    items.append((PAD_TOKEN, pads[-1][1], slot, self._invariant))
+                    continue
+                pos, fed, index = running[slot]
                 prompt, completion = jobs[index]
                 token = prompt[-1] if fed < 0 else completion[fed]
+                rows[slot] = len(items)
                 items.append((token, pos, slot, True))
                 self._kept[slot].append(token)
             self._decode(items)
-            for row, slot in enumerate(sorted(running)):
-                self._argmax(row)
+            for slot, end in pads:
+                llama_cpp.llama_memory_seq_rm(self._memory, slot, end, -1)
+            for slot in sorted(running):
+                self._argmax(rows[slot])
                 state = running[slot]
                 state[0] += 1
                 state[1] += 1
@@ -150,9 +170,11 @@ class RawBatchLlama:
 
     def _evaluate(self, tokens: list[int], start: int, seq: int) -> None:
         """Evaluate `tokens[start:]` into sequence `seq`, dropping what it held from `start` on."""
+        from nlap_local.backends.batch_decode import prefill_cuts
+
         self._llama_cpp.llama_memory_seq_rm(self._memory, seq, start, -1)
-        for at in range(start, len(tokens), 512):
-            self._decode([(t, at + i, seq, False) for i, t in enumerate(tokens[at: at + 512])])
+        for first, stop in prefill_cuts(start, len(tokens), self._cut):
+            self._decode([(t, first + i, seq, False) for i, t in enumerate(tokens[first:stop])])
 
     def _decode(self, items: list[tuple[int, int, int, bool]]) -> None:
         llama_cpp, batch = self._llama_cpp, self._batch

@@ -171,10 +171,12 @@ def measure(config: SweepConfig, model: str, episodes: int, repeats: int, *, fas
 
 
 def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: int, parallel: int, *,
-                     fast_forward: bool = True, raw: bool = True, progress: Any = None) -> dict[str, Any]:
+                     fast_forward: bool = True, invariant: bool = False, raw: bool = True,
+                     progress: Any = None) -> dict[str, Any]:
     """The slice with `parallel` episodes in flight, `repeats` times (the batch context's held prefix
-    forgotten before each): wall time and throughput of the whole slice, and raw llama.cpp replaying the
-    same token work through the same K-slot schedule (`raw_llama.RawBatchLlama`). Model loading apart."""
+    forgotten before each): wall time and throughput of the whole slice, the rows the batch context
+    decoded by kind, and raw llama.cpp replaying the same token work through the same K-slot schedule
+    (`raw_llama.RawBatchLlama`). `invariant`: the batch-invariant mode, the replay too. Model loading apart."""
     from nlap_local.backends.fetch import require_cached
     from nlap_local.backends.llamacpp import LlamaCppBackend
     from nlap_local.backends.modelref import resolve_model
@@ -186,7 +188,8 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
     entry = resolve_model(model)
     chosen = bench_cells(config, entry.ref, episodes)
     clock = time.perf_counter()
-    backend = LlamaCppBackend.from_entry(entry, LocalOptions(fast_forward=fast_forward, sequences=parallel))
+    backend = LlamaCppBackend.from_entry(entry, LocalOptions(fast_forward=fast_forward, sequences=parallel,
+                                                             batch_invariant=invariant))
     load_s = time.perf_counter() - clock
     walls, raws, tokens = [], [], {}
     outputs: dict[str, str] = {}  # cell -> hash of its raw output, to count what differs between K
@@ -199,7 +202,8 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
                 def serve(_: str, recorder: _StreamRecorder = recorder) -> Any:
                     return recorder
 
-                runner = PlannerCells(replace(config, models=(entry.ref,), parallel=parallel),
+                runner = PlannerCells(replace(config, models=(entry.ref,), parallel=parallel,
+                                              batch_invariant=invariant),
                                       Path(scratch) / f"pass{rep}", factory=serve)
                 clock = time.perf_counter()
                 solved = 0
@@ -220,16 +224,20 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
                 if raw:
                     if progress:
                         progress(f"bench episode: pass {rep + 1}/{repeats}, raw llama.cpp replay")
-                    replay = RawBatchLlama(require_cached(entry), backend.n_ctx, parallel, backend.threads)
+                    replay = RawBatchLlama(require_cached(entry), backend.n_ctx, parallel, backend.threads,
+                                           invariant=invariant)
                     try:
                         raws.append(replay.replay(jobs))
                     finally:
                         replay.close()
+        rows = backend.batch_rows()
     finally:
         backend.close()
     wall = statistics.median(walls)
     result: dict[str, Any] = {
         "model": entry.ref, "threads": backend.threads, "parallel": parallel, "fast_forward": fast_forward,
+        "batch_invariant": invariant, "rows": rows,
+        "row_shares": {k: v / max(1, sum(rows.values())) for k, v in rows.items()},
         "episodes": len(chosen), "repeats": repeats, "load_s": round(load_s, 2), "wall_s": round(wall, 2),
         "wall_per_pass": [round(w, 2) for w in walls], "episodes_per_hour": round(3600 * len(chosen) / wall, 1),
         "completion_tokens_per_s": round(tokens["completion_tokens"] / wall, 1), **tokens, "solved": solved,

@@ -36,36 +36,50 @@ def _ks(text: str) -> list[int]:
               help="Sweep TOML whose first model episodes form the slice.")
 @click.option("--no-raw-for", "no_raw", multiple=True, default=NO_RAW, show_default=True,
               help="Models timed without the raw llama.cpp replay (repeatable).")
+@click.option("--batch-invariant", "modes", flag_value="invariant", multiple=True,
+              help="Measure the batch-invariant mode (fixed-shape steps).")
+@click.option("--fast", "modes", flag_value="fast", multiple=True,
+              help="Measure the default mode; give both flags to measure both, each against its own K = 1.")
 @click.option("--save", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Keep each (model, K) result here as <model>-k<K>.json; a result already there is reused, so "
                    "an interrupted benchmark resumes (delete the folder to measure again).")
 @json_option
 def bench_throughput(models: tuple[str, ...], parallel: str, episodes: int, config_path: Path | None,
-                     no_raw: tuple[str, ...], save: Path | None, as_json: bool) -> None:
-    """For each model and K, `nlap bench episode --parallel K` in its own process (so peak RSS is that
+                     modes: tuple[str, ...], no_raw: tuple[str, ...], save: Path | None, as_json: bool) -> None:
+    """For each model, mode and K, `nlap bench episode --parallel K` in its own process (so peak RSS is that
     run's): the slice's wall time with K episodes in flight, model episodes per hour, the speed-up over
-    K = 1, kit wall / raw llama.cpp on the same K-slot schedule, and peak RSS. One pass each; run it alone
-    on the machine (under the shared lock)."""
+    K = 1 of the fastest mode measured, kit wall / raw llama.cpp on the same K-slot schedule, how many texts
+    differ from K = 1's in the same mode, the rows that were padding, and peak RSS. One pass each; run it
+    alone on the machine (under the shared lock)."""
     ks = _ks(parallel)
     results: list[dict[str, Any]] = []
     for model in models or MODELS:
-        for k in ks:
-            results.append(_measure(model, k, episodes, config_path, model not in no_raw, save))
+        for mode in dict.fromkeys(modes or ("fast",)):
+            for k in ks:
+                results.append(_measure(model, k, episodes, config_path, model not in no_raw, mode == "invariant",
+                                        save))
     if as_json:
         emit_json({"results": results})
         return
-    base = {r["model"]: r for r in results if r["parallel"] == 1}
+    base = {(r["model"], _mode(r)): r for r in results if r["parallel"] == 1}
     rows = []
     for r in results:
-        one = base.get(r["model"])
-        speedup = f"{r['episodes_per_hour'] / one['episodes_per_hour']:.2f}x" if one else ""
-        rows.append([r["model"], r["parallel"], f"{r['wall_s']:.1f}", f"{r['episodes_per_hour']:.0f}", speedup,
-                     f"{r['completion_tokens_per_s']:.1f}", f"{r['wall_over_raw']:.3f}" if "wall_over_raw" in r else "",
+        one = base.get((r["model"], _mode(r)))
+        fastest = base.get((r["model"], "fast")) or one
+        speedup = f"{r['episodes_per_hour'] / fastest['episodes_per_hour']:.2f}x" if fastest else ""
+        padding = r.get("row_shares", {}).get("padding")
+        rows.append([r["model"], _mode(r), r["parallel"], f"{r['wall_s']:.1f}", f"{r['episodes_per_hour']:.0f}",
+                     speedup, f"{r['completion_tokens_per_s']:.1f}",
+                     f"{r['wall_over_raw']:.3f}" if "wall_over_raw" in r else "",
                      f"{r['solved']}/{r['episodes']}" if "solved" in r else "", _differing(r, one),
-                     f"{r['peak_rss_mb']:.0f}"])
+                     f"{padding:.0%}" if padding is not None else "", f"{r['peak_rss_mb']:.0f}"])
     emit_table(f"nlap bench throughput: the first {episodes} model episodes, K in flight",
-               ["model", "K", "wall s", "episodes/h", "vs K=1", "completion tok/s", "kit/raw", "solved",
-                "outputs != K=1", "peak RSS MB"], rows)
+               ["model", "mode", "K", "wall s", "episodes/h", "vs fast K=1", "completion tok/s", "kit/raw", "solved",
+                "outputs != K=1", "padding rows", "peak RSS MB"], rows)
+
+
+def _mode(result: dict[str, Any]) -> str:
+    return "invariant" if result.get("batch_invariant") else "fast"
 
 
 def _differing(result: dict[str, Any], one: dict[str, Any] | None) -> str:
@@ -76,19 +90,21 @@ def _differing(result: dict[str, Any], one: dict[str, Any] | None) -> str:
     return f"{sum(mine[c] != theirs.get(c) for c in mine)}/{len(mine)}"
 
 
-def _measure(model: str, k: int, episodes: int, config_path: Path | None, raw: bool, save: Path | None) -> dict[str, Any]:
+def _measure(model: str, k: int, episodes: int, config_path: Path | None, raw: bool, invariant: bool,
+             save: Path | None) -> dict[str, Any]:
     from nlap_local.backends.modelref import model_slug
 
-    saved = save / f"{model_slug(model)}-k{k}.json" if save else None
+    saved = save / f"{model_slug(model)}-k{k}{'-invariant' if invariant else ''}.json" if save else None
     if saved is not None and saved.is_file():
         note(f"bench throughput: {model} K={k}: reusing {saved}")
         result: dict[str, Any] = json.loads(saved.read_text(encoding="utf-8"))
         return result
     command = [sys.executable, "-m", "nlap_local", "bench", "episode", "--model", model, "--episodes", str(episodes),
-               "--repeats", "1", "--parallel", str(k), "--raw" if raw else "--no-raw", "--json"]
+               "--repeats", "1", "--parallel", str(k), "--raw" if raw else "--no-raw", "--json",
+               *(["--batch-invariant"] if invariant else [])]
     if config_path:
         command += ["--config", str(config_path)]
-    note(f"bench throughput: {model} K={k} ...")
+    note(f"bench throughput: {model} K={k}{' batch-invariant' if invariant else ''} ...")
     done = subprocess.run(command, stdout=subprocess.PIPE, text=True, check=False)
     if done.returncode != 0:
         raise click.ClickException(f"nlap bench episode --model {model} --parallel {k} failed "

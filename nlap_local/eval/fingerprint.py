@@ -43,19 +43,23 @@ class Fingerprints:
         if cell.is_baseline:
             return out
         from nlap_local.backends.factory import BACKENDS
+        from nlap_local.backends.ids import SERVER_BATCHED
         from nlap_local.backends.modelref import resolve_model
         from nlap_local.eval.decoding import as_record, merge
         from nlap_local.policy.prompts import prompt_hash
 
         entry = resolve_model(cell.model)
+        backend = BACKENDS.canonical(self.config.backend or entry.backends[0])
         if entry.origin is not None:  # a server model: what the server said it serves, and how it is asked
             out["model_origin"] = entry.origin
         out.update({"model_sha256": entry.sha256,
-                    "backend": BACKENDS.canonical(self.config.backend or entry.backends[0]),
+                    "backend": backend,
                     "decoding": as_record(merge(cell.model, self.config.decoding)),
                     "prompt": prompt_hash(cell.condition if cell.condition != NO_CONDITION else "zero_shot",
                                           bench.facts(cell.task).example_task)})
-        if self.config.parallel > 1:  # batched matrix products may round differently (measured: docs/eval.md)
+        if self.config.batch_invariant and backend not in SERVER_BATCHED:  # the same text at any parallel
+            out["batch_invariant"] = True
+        elif self.config.parallel > 1:  # batched matrix products may round differently (measured: docs/eval.md)
             out["parallel"] = self.config.parallel
         if self.config.n_ctx is not None:  # the KV buffer's size may change how attention rounds
             out["n_ctx"] = self.config.n_ctx

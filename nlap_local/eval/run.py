@@ -213,7 +213,7 @@ def _records(config: SweepConfig, run_dir: Path, todo: list[Cell], factory: Call
     """Baselines first (in `config.workers` processes when > 1), then model cells in one process, in run
     order, `config.parallel` episodes of a model in flight (records in the order they finish); with the Ray
     executor the model cells run on the cluster's actors instead (eval.ray_executor)."""
-    from nlap_local.eval.runner import PlannerCells, with_parallel
+    from nlap_local.eval.runner import PlannerCells, with_batching
 
     baselines = [c for c in todo if c.is_baseline]
     models = [c for c in todo if not c.is_baseline]
@@ -224,16 +224,16 @@ def _records(config: SweepConfig, run_dir: Path, todo: list[Cell], factory: Call
         else:
             records = (runner.run(c) for c in baselines)
         for record in records:
-            yield with_parallel(record, config.parallel)
+            yield with_batching(record, config)
         if config.executor == "ray":
             from nlap_local.eval.ray_executor import ray_records
 
             for record in ray_records(config, run_dir, models, factory, note):
-                yield with_parallel(record, config.parallel)
+                yield with_batching(record, config)
             return
         for group in _by_model(models):
             for record in runner.stream(group):
-                yield with_parallel(record, config.parallel)
+                yield with_batching(record, config)
     finally:
         runner.close()
 

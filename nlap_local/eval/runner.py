@@ -174,7 +174,8 @@ class PlannerCells:
             from nlap_local.policy.policies import context_window
 
             window = self.config.n_ctx or context_window([c for c in self.config.conditions if c != NO_CONDITION])
-            options = LocalOptions(sequences=self.config.parallel, n_ctx=window)
+            options = LocalOptions(sequences=self.config.parallel, n_ctx=window,
+                                   batch_invariant=self.config.batch_invariant)
             self._backend = (self.factory(cell.model) if self.factory
                              else load_backend(cell.model, self.config.backend, options=options))
             self._model = cell.model
@@ -227,9 +228,13 @@ def record_from_run(cell: Cell, run: EpisodeRun, total: float, sha256: str, sett
             "finished_at": _now()}
 
 
-def with_parallel(record: dict[str, Any], parallel: int) -> dict[str, Any]:
-    """A record with the sweep's `parallel` (model episodes in flight) in its provenance."""
-    return {**record, "parallel": parallel}
+def with_batching(record: dict[str, Any], config: SweepConfig) -> dict[str, Any]:
+    """A record with the sweep's `parallel` (model episodes in flight) in its provenance, and whether its text
+    is batch-invariant (never a server's: it batches as it likes)."""
+    from nlap_local.backends.ids import SERVER_BATCHED
+
+    invariant = config.batch_invariant and record.get("backend") not in SERVER_BATCHED
+    return {**record, "parallel": config.parallel, "batch_invariant": invariant}
 
 
 def run_baseline_cell(config: SweepConfig, run_dir: str, cell: Cell) -> dict[str, Any]:

@@ -23,7 +23,7 @@ NO_CONDITION = "-"  # baselines ignore the prompt condition; one cell per episod
 TASK_SETS = ("paper", "all")
 LEVEL_CHOICES = ("paper", "all", "L1", "L2", "L3", "L4")
 SWEEP_KEYS = ("name", "bench", "tasks", "levels", "episodes", "first_seed", "models", "conditions", "describers",
-              "backend", "decoding", "max_tokens", "parallel", "n_ctx", "workers", "transcripts", "gifs", "executor",
+              "backend", "decoding", "max_tokens", "parallel", "batch_invariant", "n_ctx", "workers", "transcripts", "gifs", "executor",
               "address")
 N_CTX_RANGE = (256, 131072)  # a context window in tokens; a model's own window caps it when it loads
 EXECUTORS = ("local", "ray")  # where model episodes run: this process, or a Ray cluster (eval.ray_executor)
@@ -53,6 +53,9 @@ class SweepConfig:
     top_k: int | None = None
     sampling_seed: int | None = None
     parallel: int = 1  # model episodes in flight: their LLM calls decoded together (llama.cpp) or concurrent (HTTP)
+    # llama.cpp: decode in fixed-shape steps, so a record's text is the same at any `parallel` and beside any
+    # other episodes (docs/backends.md, "Batch-invariant decoding")
+    batch_invariant: bool = False
     n_ctx: int | None = None  # a local backend's context window per sequence (None: what the conditions need)
     workers: int = 2  # processes for the baselines (measured: 2 halve their time on 2 cores); models use one
     transcripts: bool = True  # one JSON transcript per model episode (prompt, output, steps)
@@ -82,6 +85,7 @@ class SweepConfig:
                 "gifs": self.gifs, "executor": self.executor, "address": self.address,
                 # only when set: a flags-only sweep's folder is named by this dict's hash, and older ones resume
                 **({"n_ctx": self.n_ctx} if self.n_ctx is not None else {}),
+                **({"batch_invariant": True} if self.batch_invariant else {}),
                 **({"benches": list(self.benches)} if self.benches != (KIT,) else {})}
 
 
@@ -268,7 +272,7 @@ def load_sweep(path: Path) -> SweepConfig:
             models=names("models", base.models), conditions=names("conditions", base.conditions),
             describers=describers(), benches=names("bench", base.benches), backend=reader.get("backend", str, None),
             workers=count("workers", base.workers, 1), parallel=count("parallel", base.parallel, 1),
-            n_ctx=reader.get("n_ctx", int, None),
+            n_ctx=reader.get("n_ctx", int, None), batch_invariant=reader.get("batch_invariant", bool, False),
             transcripts=reader.get("transcripts", bool, True),
             gifs=reader.get("gifs", bool, False), executor=reader.get("executor", str, "local"),
             address=reader.get("address", str, None), name=reader.get("name", str, path.stem), source=str(path),

@@ -113,6 +113,12 @@ def test_bench_throughput_times_the_slice_with_k_in_flight_and_keeps_each_result
     assert sorted(p.name for p in saved.iterdir()) == [f"{default_model.id}-k1.json", f"{default_model.id}-k2.json"]
     again = nlap(*args)  # the saved results are reused, not measured again
     assert "reusing" in again.stderr and json.loads(again.stdout)["results"] == results
+    invariant = nlap(*args, "--batch-invariant")
+    assert invariant.returncode == 0, invariant.stderr
+    one, two = json.loads(invariant.stdout)["results"]
+    assert one["batch_invariant"] and two["batch_invariant"] and one["outputs"] == two["outputs"]
+    assert one["rows"]["padding"] > one["rows"]["decode"] > 0  # K = 1 decodes 8 rows a step, 7 of them padding
+    assert (saved / f"{default_model.id}-k2-invariant.json").is_file()
 
 
 def test_bench_all_writes_machine_commands_and_tables(tmp_path: Path) -> None:

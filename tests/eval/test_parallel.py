@@ -74,6 +74,19 @@ def test_resuming_with_another_k_names_the_setting_that_changed(tmp_path: Path) 
     assert again.rerun_changed == 18 and {r["parallel"] for r in store_for(tmp_path).load().records} == {4}
 
 
+def test_batch_invariant_records_say_so_and_resume_at_any_k_but_not_in_the_other_mode(tmp_path: Path) -> None:
+    run_sweep(sweep(models=(MODEL,), parallel=2, batch_invariant=True), tmp_path, progress=False, factory=scripted(2))
+    records = store_for(tmp_path).load().records
+    assert len(records) == 18 and all(r["batch_invariant"] and r["parallel"] == 2 for r in records)
+    assert all(r["settings"]["batch_invariant"] and "parallel" not in r["settings"] for r in records)
+    # the same text at any K is the mode's promise, so K is no setting of its records: nothing reruns
+    again = run_sweep(sweep(models=(MODEL,), parallel=4, batch_invariant=True), tmp_path, progress=False,
+                      factory=scripted(4))
+    assert again.skipped == 18 and again.ran == 0
+    with pytest.raises(SettingsChanged, match=r"batch_invariant: True -> \(unset\)"):
+        run_sweep(sweep(models=(MODEL,), parallel=4), tmp_path, progress=False, factory=scripted(4))
+
+
 def test_ctrl_c_with_episodes_in_flight_keeps_the_finished_ones_and_resumes(tmp_path: Path) -> None:
     calls = 0
 

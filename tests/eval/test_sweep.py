@@ -33,13 +33,14 @@ def test_reproduce_small_runs_the_15_paper_tasks_at_the_paper_levels() -> None:
     assert set(config.conditions) == {"cot", "no_cot"}
     assert {"qwen2.5-coder-0.5b-instruct-q4_k_m", "oracle", "perfect-text"} <= set(config.models)
     assert config.parallel == 8 and config.episodes == 2  # the measured default (docs/results.md)
+    assert config.batch_invariant  # a reproduction's texts do not depend on K or on the other episodes
     pairs = {(c.task, c.level) for c in cells(config)}
     assert pairs == {(r.task, "L1") for r in PLACEMENT} | {(r.task, "L4") for r in NOVEL_TASK}
 
 
 def test_reproduce_follows_the_paper_protocol() -> None:
     config = load_sweep(REPO / "configs" / "reproduce.toml")
-    assert set(config.tasks) == set(PAPER_TASKS) and config.episodes == 30
+    assert set(config.tasks) == set(PAPER_TASKS) and config.episodes == 30 and config.batch_invariant
 
 
 def test_every_shipped_sweep_file_loads() -> None:
