@@ -44,6 +44,12 @@ def step_window(running: list[int], streams: int, invariant: bool) -> list[int]:
     return list(range(low, low + rows))
 
 
+def invariant_reuse(own: int, prefilled: int, held: int) -> tuple[int, int]:
+    """What an invariant-mode prompt may reuse of the tokens it shares with its slot's stream (`own`, of which
+    a prefill wrote `prefilled`) and with the held prefix (`held`): only prefill-written cells, up to a cut."""
+    return min(own, prefilled) // PREFILL_CUT * PREFILL_CUT, held // PREFILL_CUT * PREFILL_CUT
+
+
 def prefill_cuts(start: int, end: int, cut: int) -> list[tuple[int, int]]:
     """The [from, to) pieces that evaluate positions start .. end - 1, each ending at a multiple of `cut`
     (or at `end`)."""
@@ -180,7 +186,7 @@ class MultiSequenceContext:
         own = common_prefix_length(self._kept[seq], body)
         keep = common_prefix_length(self._held, body)
         if self.invariant:  # reuse only what a prefill wrote, up to a cut, so a cold start writes the same
-            own, keep = self._aligned(min(own, self._prefilled[seq])), self._aligned(keep)
+            own, keep = invariant_reuse(own, self._prefilled[seq], keep)
         if own > keep:  # the slot goes on from its last request (a closed loop's next round)
             self._evaluate(body, own, seq)
             keep = own
@@ -194,9 +200,6 @@ class MultiSequenceContext:
         collector = TextCollector(self._detokenize, request, masker)
         return _Sequence(index, seq, request, prompt, masker, collector, picker, reused=keep,
                          admitted_at=admitted, pos=len(body), pending=[prompt[-1]])
-
-    def _aligned(self, n: int) -> int:
-        return n - n % self._cut
 
     def _evaluate(self, tokens: list[int], start: int, seq: int) -> None:
         """Evaluate tokens[start:] into sequence `seq` (dropping what it held from `start` on), in pieces that
@@ -219,7 +222,7 @@ class MultiSequenceContext:
                 if end >= self.n_ctx_seq:  # no cell left for a padding row: forget what the slot kept
                     self._trim(slot, 0)
                     self._kept[slot], self._prefilled[slot], end = [], 0, 0
-                items.append((PAD_TOKEN, end, slot, self.invariant))
+                items.append((PAD_TOKEN, end, slot, True))  # only invariant steps pad, and they want every row
                 pads.append((slot, end))
                 continue
             token = s.pending.pop(0)

@@ -85,10 +85,9 @@ class RawBatchLlama:
     code: a free slot takes the next job at once (the free slot whose kept stream shares most with it); the
     part of its prompt that differs from the held one is evaluated in a hold sequence and copied to the slot,
     or, where the slot's own stream shares more, evaluated in the slot; each step is one `llama_decode` of
-    one completion token per running sequence in slot order (a padding row in each idle slot between them),
-    then an argmax of each row. `invariant` follows the kit's batch-invariant layout: every step's rows are
-    a multiple of ROW_TILE (`step_window`), all with logits, and prefills are cut at multiples of
-    PREFILL_CUT."""
+    one completion token per running sequence in slot order, then an argmax of each row. `invariant` follows
+    the kit's batch-invariant layout: every step's rows are a multiple of ROW_TILE (`step_window`, idle streams
+    padded), all with logits, prefills are cut at multiples of PREFILL_CUT and reuse is `invariant_reuse`."""
 
     def __init__(self, path: Path, n_ctx_seq: int, n_seq: int, n_threads: int, invariant: bool = False) -> None:
         import llama_cpp
@@ -116,7 +115,7 @@ class RawBatchLlama:
     def replay(self, jobs: list[tuple[list[int], list[int]]]) -> float:
         """Seconds for every (prompt, completion tokens) job, `n_seq` at a time (the last completion token
         of each is produced, never fed back)."""
-        from nlap_local.backends.batch_decode import PAD_TOKEN, step_window
+        from nlap_local.backends.batch_decode import PAD_TOKEN, invariant_reuse, step_window
         from nlap_local.backends.protocol import common_prefix_length
 
         llama_cpp, hold = self._llama_cpp, self._streams
@@ -133,8 +132,7 @@ class RawBatchLlama:
                 free.remove(slot)
                 own, keep = shared[slot], common_prefix_length(self._held, body)
                 if self._invariant:
-                    own = min(own, self._prefilled[slot]) // self._cut * self._cut
-                    keep = keep // self._cut * self._cut
+                    own, keep = invariant_reuse(own, self._prefilled[slot], keep)
                 if own > keep:
                     self._evaluate(body, own, slot)
                 else:
@@ -148,7 +146,7 @@ class RawBatchLlama:
             for slot in step_window(list(running), self._streams, self._invariant):
                 if slot not in running:
                     pads.append((slot, len(self._kept[slot])))
-                    items.append((PAD_TOKEN, pads[-1][1], slot, self._invariant))
+                    items.append((PAD_TOKEN, pads[-1][1], slot, True))
                     continue
                 pos, fed, index = running[slot]
                 prompt, completion = jobs[index]

@@ -134,7 +134,8 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
                  conditions: tuple[str, ...], describers: tuple[str, ...], describer_options: tuple[str, ...],
                  benches: tuple[str, ...], backend: str | None,
                  max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
-                 sampling_seed: int | None, parallel: int | None, batch_invariant: bool | None, n_ctx: int | None, workers: int | None,
+                 sampling_seed: int | None, parallel: int | None, batch_invariant: bool | None, n_ctx: int | None,
+                 workers: int | None,
                  executor: str | None, address: str | None, transcripts: bool | None, gifs: bool | None,
                  out: Path | None, rerun_changed: bool, retry_errors: bool, make_report: bool, dry_run: bool,
                  quiet: bool, as_json: bool) -> None:
@@ -159,7 +160,8 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
              "models": _split(models), "conditions": _split(conditions),
              "describers": _with_options(describers, describer_options), "benches": _split(benches),
              "backend": backend, "max_tokens": max_tokens, "temperature": temperature, "top_p": top_p,
-             "top_k": top_k, "sampling_seed": sampling_seed, "parallel": parallel, "batch_invariant": batch_invariant, "n_ctx": n_ctx,
+             "top_k": top_k, "sampling_seed": sampling_seed, "parallel": parallel,
+             "batch_invariant": batch_invariant, "n_ctx": n_ctx,
              "workers": workers, "executor": executor, "address": address, "transcripts": transcripts,
              "gifs": gifs}
     config, run_dir = _config(config_path, resume, flags)

@@ -23,8 +23,8 @@ NO_CONDITION = "-"  # baselines ignore the prompt condition; one cell per episod
 TASK_SETS = ("paper", "all")
 LEVEL_CHOICES = ("paper", "all", "L1", "L2", "L3", "L4")
 SWEEP_KEYS = ("name", "bench", "tasks", "levels", "episodes", "first_seed", "models", "conditions", "describers",
-              "backend", "decoding", "max_tokens", "parallel", "batch_invariant", "n_ctx", "workers", "transcripts", "gifs", "executor",
-              "address")
+              "backend", "decoding", "max_tokens", "parallel", "batch_invariant", "n_ctx", "workers", "transcripts",
+              "gifs", "executor", "address")
 N_CTX_RANGE = (256, 131072)  # a context window in tokens; a model's own window caps it when it loads
 EXECUTORS = ("local", "ray")  # where model episodes run: this process, or a Ray cluster (eval.ray_executor)
 
