@@ -26,11 +26,11 @@ VIMA_TOOLS := setuptools==65.5.0 wheel==0.38.4
 VIMA_DEPS  := numpy==1.26.4 pybullet torch==2.13.0 kornia opencv-python-headless transforms3d einops dm-tree \
               imageio psutil omegaconf importlib_resources matplotlib
 
-.PHONY: help test reproduce-small reproduce lint bench golden describer clean-venv vimabench
+.PHONY: help test test-workers reproduce-small reproduce lint bench golden describer clean-venv vimabench
 
 help:
 	@echo "make reproduce-small  set up, fetch Qwen2.5-Coder-0.5B, run the small reproduction (SMALL_MODEL=... for another)"
-	@echo "make reproduce        the paper's protocol, 30 episodes per task, about 3 hours on 2 cores (MODEL=..., PARALLEL=K)"
+	@echo "make reproduce        the paper's protocol, 30 episodes per task, 1 h 49 min on 2 cores (MODEL=..., PARALLEL=K)"
 	@echo "make test             set up the dev environment and run the tests"
 	@echo "make lint             ruff + mypy"
 	@echo "make bench            run every benchmark and write BENCHMARKS.md"
@@ -50,8 +50,18 @@ $(VENV)/.stamp-dev: pyproject.toml | $(BIN)/python
 	$(PIP) install -e '.[llama,hf,server,ray,dev]'
 	@touch $@ $(VENV)/.stamp-run
 
+# `make test` runs the test files on one pytest-xdist worker per core (at most 8), each worker pinned to its
+# own cores (tests/conftest.py), a file's tests together so its module fixtures load once; TEST_WORKERS=0 runs
+# them all in this one process.
+TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); [ "$$n" -gt 8 ] && n=8; echo $$n)
+PYTEST_WORKERS = -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
+
 test: $(VENV)/.stamp-dev
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(PYTEST_WORKERS)
+
+# the worker count `make test` uses (.ci/run's offline pass asks for it)
+test-workers:
+	@echo $(TEST_WORKERS)
 
 # The small sweep (configs/reproduce-small.toml): the paper's 15 tasks at its levels, cot and no_cot, the
 # oracle and perfect-text baselines, sized to finish in about 15 minutes on 2 cores. Rerunning resumes.

@@ -1,9 +1,11 @@
-"""Shared fixtures: an isolated NLAP_HOME per test, the default model (marks its users `network`), real wheels."""
+"""Shared fixtures: an isolated NLAP_HOME per test, the default model (marks its users `network`), real wheels;
+under pytest-xdist (`make test`), each worker on its own cores."""
 
 from __future__ import annotations
 
 import base64
 import hashlib
+import os
 import zipfile
 from pathlib import Path
 
@@ -16,11 +18,43 @@ from nlap_local.backends.catalog import ModelEntry
 FETCHING_FIXTURES = frozenset({"default_model"})
 
 
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    pin_xdist_worker()
+
+
+def pin_xdist_worker() -> None:
+    """Give each pytest-xdist worker its own share of the cores, before any model loads.
+
+    The backends size their thread pools by this process's affinity (`machine_threads`), and so do the `nlap`
+    processes a test starts. Pinned, two workers on 2 cores run a model test on one core each beside the
+    other's tests; unpinned, both would start 2 threads and their spinning OpenMP threads would share the
+    cores, which slows model inference several times over."""
+    worker, count = os.environ.get("PYTEST_XDIST_WORKER"), os.environ.get("PYTEST_XDIST_WORKER_COUNT")
+    if not (worker and count and hasattr(os, "sched_setaffinity")):
+        return
+    cores = sorted(os.sched_getaffinity(0))
+    index, workers = int(worker.removeprefix("gw")), int(count)
+    if workers <= len(cores):
+        os.sched_setaffinity(0, cores[index % workers::workers])
+
+
 @pytest.hookimpl(tryfirst=True)  # before `-m` deselects by marker
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         if FETCHING_FIXTURES.intersection(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.network)
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        heavy_files_first(items)
+
+
+def heavy_files_first(items: list[pytest.Item]) -> None:
+    """Under xdist (`--dist loadfile --no-loadscope-reorder`), files are handed out in collection order: the
+    files that run a model or are marked slow go first, so the run does not end on one worker with a long file
+    left. Stable, and the same in every worker, as xdist requires."""
+    heavy = {item.path for item in items if item.get_closest_marker("network") or item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in heavy)
 
 
 @pytest.fixture(scope="session")

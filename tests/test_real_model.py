@@ -12,6 +12,7 @@ import pytest
 
 from nlap_local.backends.catalog import DEFAULT_MODEL, get_entry
 from nlap_local.backends.gguf_header import read_gguf_info
+from nlap_local.backends.options import machine_threads
 
 pytestmark = [pytest.mark.network, pytest.mark.slow]
 
@@ -39,7 +40,7 @@ def test_pull_verify_and_generate(tmp_path: Path) -> None:
     assert (info.architecture, info.context_length) == (entry.architecture, entry.context_length)
     assert info.chat_template and "<|im_start|>" in info.chat_template
 
-    model = llama_cpp.Llama(model_path=str(path), n_ctx=256, n_threads=2, seed=0, verbose=False)
+    model = llama_cpp.Llama(model_path=str(path), n_ctx=256, n_threads=machine_threads(), seed=0, verbose=False)
     first = model.create_completion("The capital of France is", max_tokens=5, temperature=0.0, repeat_penalty=1.0)
     again = model.create_completion("The capital of France is", max_tokens=5, temperature=0.0, repeat_penalty=1.0)
     assert first["usage"]["completion_tokens"] == 5 and first["choices"][0]["finish_reason"] == "length"

@@ -10,6 +10,7 @@ from typing import Any
 from nlap_local.backends.decode_loop import StepResult, TextCollector, finish_completion
 from nlap_local.backends.errors import CONTEXT_HINT, BackendError, ContextWindowFull
 from nlap_local.backends.guidance import TokenMasker
+from nlap_local.backends.lookup import NgramDrafter, speculation_width
 from nlap_local.backends.protocol import Completion, GenerationRequest, common_prefix_length
 
 # A job: the request, its prompt tokens and its grammar masker (None: unconstrained).
@@ -78,6 +79,9 @@ class _Sequence:
     logits_row: int = -1  # where its logits are in the last decode's output
     first_token_at: float | None = None
     pending: list[int] = field(default_factory=list)  # tokens to decode at the next step
+    drafter: NgramDrafter | None = None  # speculating: its prompt and output, for draft lookups
+    proposal: list[int] = field(default_factory=list)  # speculating: drafts looked up for the next step
+    drafts: list[int] = field(default_factory=list)  # speculating: the guessed tokens the last step decoded
 
 
 class MultiSequenceContext:
@@ -94,6 +98,14 @@ class MultiSequenceContext:
     logits, and prompts are evaluated in chunks cut at fixed positions: a sequence's text is then the same at
     any `n_seq` and beside any other sequences.
 
+    With `speculate` N, a step also decodes up to N guessed tokens of each sequence after its own: drafts
+    looked up in its prompt and output (`lookup.NgramDrafter`). A guess is kept when it is the token the
+    sequence picks from the row before it, so one step can take several tokens; the cells of the others are
+    dropped. Every stream in the step gets as many rows as the others (`speculation_width`; llama.cpp would
+    cut a step of unequal sequences into several ubatches), so an invariant step still has a multiple of
+    ROW_TILE rows, and a kept guess's cells and the rows after it are what one-token steps would compute:
+    the text is the same as without speculation.
+
     One more sequence holds the last admitted prompt (minus its last token). A new prompt evaluates only
     what it does not share with it, in that sequence, which is then copied into the new sequence's stream.
     So the system prompt and in-context example of a sweep's episodes are evaluated once, and stay held
@@ -107,32 +119,38 @@ class MultiSequenceContext:
 
     def __init__(self, llama_cpp: Any, model: Any, vocab: Any, n_vocab: int, n_ctx_seq: int, n_seq: int,
                  threads: int, detokenize: Callable[[list[int]], bytes], fast_forward: bool,
-                 n_batch: int = 512, invariant: bool = False) -> None:
+                 n_batch: int = 512, invariant: bool = False, speculate: int = 0) -> None:
         import numpy as np
+
+        if not 0 <= speculate < n_batch // step_rows(n_seq):  # a step's rows must fit one ubatch
+            raise ValueError(f"speculate must be 0 .. {n_batch // step_rows(n_seq) - 1} at {n_seq} sequences")
 
         self._llama_cpp, self._np = llama_cpp, np
         self._vocab, self.n_vocab = vocab, n_vocab
         self.n_seq, self.n_ctx_seq, self._n_batch = n_seq, n_ctx_seq, n_batch
         self._detokenize = detokenize
-        self.fast_forward, self.invariant = fast_forward, invariant
+        self.fast_forward, self.invariant, self.speculate = fast_forward, invariant, speculate
         # streams 0 .. n_seq - 1 are slots, then (invariant mode) streams that only ever hold padding rows
         self._streams = step_rows(n_seq) if invariant else n_seq
         self._hold_seq = self._streams
         self._cut = PREFILL_CUT if invariant else n_batch
         params = llama_cpp.llama_context_default_params()
-        params.n_ctx, params.n_batch, params.n_ubatch = n_ctx_seq * (self._streams + 1), n_batch, n_batch
+        # a stream's cells: the window, and room for a step's guesses past an answer's last token
+        self._cells = n_ctx_seq + speculate
+        params.n_ctx, params.n_batch, params.n_ubatch = self._cells * (self._streams + 1), n_batch, n_batch
         params.n_seq_max, params.kv_unified = self._streams + 1, False
         params.n_threads = params.n_threads_batch = threads
         self._ctx = llama_cpp.llama_init_from_model(model, params)
         if not self._ctx:
             raise BackendError(f"llama.cpp could not create a context for {self._streams + 1} sequences of "
-                               f"{n_ctx_seq} cells.")
+                               f"{self._cells} cells.")
         self._memory = llama_cpp.llama_get_memory(self._ctx)
         self._batch = llama_cpp.llama_batch_init(n_batch, 0, 1)
         self._held: list[int] = []  # the tokens the hold sequence has, in order
         self._kept: list[list[int]] = [[] for _ in range(self._streams)]  # each stream's tokens, in order
         self._prefilled = [0] * self._streams  # how many of them a prefill wrote (the rest: decode steps)
-        self.rows = {"prefill": 0, "decode": 0, "padding": 0}  # rows decoded since creation, by kind
+        self.rows = {"prefill": 0, "decode": 0, "padding": 0, "draft": 0}  # rows decoded since creation, by kind
+        self.drafts_accepted = 0  # draft rows whose token the sequence then picked
 
     def stream(self, jobs: Iterable[Job], backend: str, model: str) -> Iterator[tuple[int, Completion | Exception]]:
         """(index in `jobs`, completion) for every job, in the order they finish (ContextWindowFull for a job
@@ -199,7 +217,8 @@ class MultiSequenceContext:
         self._kept[seq], self._prefilled[seq] = list(body), len(body)
         collector = TextCollector(self._detokenize, request, masker)
         return _Sequence(index, seq, request, prompt, masker, collector, picker, reused=keep,
-                         admitted_at=admitted, pos=len(body), pending=[prompt[-1]])
+                         admitted_at=admitted, pos=len(body), pending=[prompt[-1]],
+                         drafter=NgramDrafter(prompt) if self.speculate else None)
 
     def _evaluate(self, tokens: list[int], start: int, seq: int) -> None:
         """Evaluate tokens[start:] into sequence `seq` (dropping what it held from `start` on), in pieces that
@@ -212,47 +231,88 @@ class MultiSequenceContext:
     # -- decoding --------------------------------------------------------------------------------------------
     def _decode_step(self, active: list[_Sequence]) -> None:
         """Decode one pending token of every running sequence in one batch, in slot order (invariant mode:
-        with padding rows in the idle streams of the step's window)."""
+        with padding rows in the idle streams of the step's window; speculating: `width` rows a sequence,
+        its pending tokens, then guesses)."""
         by_slot = {s.seq: s for s in active}
+        width = self._speculation_width(active) if self.speculate else 1
         items, pads = [], []
         for slot in step_window(list(by_slot), self._streams, self.invariant):
             s = by_slot.get(slot)
             if s is None:
                 end = len(self._kept[slot])
-                if end >= self.n_ctx_seq:  # no cell left for a padding row: forget what the slot kept
+                if end + width > self._cells:  # no cells left for padding rows: forget what the slot kept
                     self._trim(slot, 0)
                     self._kept[slot], self._prefilled[slot], end = [], 0, 0
-                items.append((PAD_TOKEN, end, slot, True))  # only invariant steps pad, and they want every row
+                # only invariant steps pad, and they want every row; as many rows as each sequence has
+                items += [(PAD_TOKEN, end + j, slot, True) for j in range(width)]
                 pads.append((slot, end))
                 continue
-            token = s.pending.pop(0)
-            s.logits_row = len(items)
-            items.append((token, s.pos, slot, self.invariant or not s.pending))
-            s.pos += 1
-            self._kept[slot].append(token)
+            certain = s.pending[:width]
+            del s.pending[:width]
+            # guesses only after the last pending token (the stream has cells for them past the window)
+            guesses = width - len(certain)
+            s.drafts = (s.proposal + [certain[-1]] * guesses)[:guesses] if guesses > 0 else []
+            # logits where a token is picked: the last pending token's row and each guess's
+            picks_from = len(certain) - 1 if not s.pending else len(certain) + len(s.drafts)
+            s.logits_row = len(items) + len(certain) - 1
+            for j, token in enumerate(certain + s.drafts):
+                items.append((token, s.pos, slot, self.invariant or j >= picks_from))
+                s.pos += 1
+                self._kept[slot].append(token)
         self._decode_chunk(items)
-        self.rows["padding"] += len(pads)
-        self.rows["decode"] += len(items) - len(pads)
+        drafted = sum(len(s.drafts) for s in active)
+        self.rows["padding"] += len(pads) * width
+        self.rows["draft"] += drafted
+        self.rows["decode"] += len(items) - len(pads) * width - drafted
         for slot, end in pads:
             self._trim(slot, end)
 
+    def _speculation_width(self, active: list[_Sequence]) -> int:
+        """Look up each sequence's drafts, and the rows each sequence gets this step."""
+        for s in active:
+            s.proposal = s.drafter.draft(self.speculate) if s.drafter is not None else []
+        return speculation_width([len(s.pending) + len(s.proposal) for s in active], 1 + self.speculate)
+
     def _pick(self, s: _Sequence) -> bool:
         """Sample the sequence's next token from its logits row and take the tokens its grammar forces;
-        True when it is finished."""
-        pointer = self._llama_cpp.llama_get_logits_ith(self._ctx, s.logits_row)
-        logits = self._np.ctypeslib.as_array(pointer, shape=(self.n_vocab,))
-        token = s.picker.pick(logits, s.masker.allowed() if s.masker else None)
-        s.first_token_at = s.first_token_at or time.perf_counter()
-        result = s.collector.step(token, bool(self._llama_cpp.llama_vocab_is_eog(self._vocab, token)))
-        s.pending = [token]
-        if s.masker is not None and self.fast_forward and result is StepResult.CONTINUE:
-            for forced in s.masker.forced_tokens():
-                result = s.collector.step(forced, False)
-                s.collector.forced += 1
-                s.pending.append(forced)
-                if result is not StepResult.CONTINUE:
-                    break
+        True when it is finished. Speculating, the tokens taken that the step's guesses already decoded stay
+        in its stream, and the row of the last of them picks again; the cells of the other guesses are
+        dropped. So the picks, the forced tokens and the sampler's draws are those of one-token steps."""
+        kept = 0
+        while True:
+            pointer = self._llama_cpp.llama_get_logits_ith(self._ctx, s.logits_row + kept)
+            logits = self._np.ctypeslib.as_array(pointer, shape=(self.n_vocab,))
+            token = s.picker.pick(logits, s.masker.allowed() if s.masker else None)
+            s.first_token_at = s.first_token_at or time.perf_counter()
+            result = self._take(s, token, bool(self._llama_cpp.llama_vocab_is_eog(self._vocab, token)))
+            run = [token]
+            if s.masker is not None and self.fast_forward and result is StepResult.CONTINUE:
+                for forced in s.masker.forced_tokens():
+                    result = self._take(s, forced, False)
+                    s.collector.forced += 1
+                    run.append(forced)
+                    if result is not StepResult.CONTINUE:
+                        break
+            decoded = 0  # of the run, the tokens the step's guesses decoded in their places
+            while decoded < len(run) and kept < len(s.drafts) and run[decoded] == s.drafts[kept]:
+                decoded, kept = decoded + 1, kept + 1
+            if decoded < len(run) or result is not StepResult.CONTINUE:
+                s.pending = run[decoded:]
+                break
+        self.drafts_accepted += kept
+        if kept < len(s.drafts):
+            s.pos -= len(s.drafts) - kept
+            del self._kept[s.seq][s.pos:]
+            self._trim(s.seq, s.pos)
+        s.drafts = []
         return result is not StepResult.CONTINUE
+
+    @staticmethod
+    def _take(s: _Sequence, token: int, is_eog: bool) -> StepResult:
+        """Add a token to the sequence's answer (and to its draft history)."""
+        if s.drafter is not None:
+            s.drafter.extend((token,))
+        return s.collector.step(token, is_eog)
 
     def _finish(self, s: _Sequence, backend: str, model: str) -> Completion:
         first = s.first_token_at or s.admitted_at

@@ -70,6 +70,7 @@ class LlamaCppBackend:
         self._maskers = MaskerCache(self.build_masker)
         self.sequences = options.sequences
         self.batch_invariant = options.batch_invariant
+        self.speculate = options.speculate
         self._seq_ctx = options.context(entry.context_length)  # KV cells of each batched sequence
         self._multi: MultiSequenceContext | None = None  # created by the first generate_stream
 
@@ -102,9 +103,10 @@ class LlamaCppBackend:
         The loop talks to llama.cpp directly (one `llama_decode` per step, logits read in place), so the
         kit adds little beyond the model's own work. Tokens the grammar forces are decoded together in
         one batch when `fast_forward` is on: they cost one step instead of one each. In batch-invariant mode
-        the request runs alone through the batch context instead, in its fixed-shape steps.
+        the request runs alone through the batch context instead, in its fixed-shape steps, and so it does
+        when speculating.
         """
-        if self.batch_invariant:
+        if self.batch_invariant or self.speculate:
             # drained, not left suspended: a stream closed midway forgets the held prefix
             [(_, answer)] = list(self.generate_stream([request]))
             if isinstance(answer, Exception):
@@ -146,8 +148,8 @@ class LlamaCppBackend:
         """Completions as they finish, `sequences` decoded together in a second context with a KV stream
         of n_ctx cells per sequence (continuous batching: a finished sequence's slot takes the next request
         at once; the prompts' shared prefix is evaluated once). With `sequences` 1 this is `generate` one
-        after another, unless batch-invariant (then the batch context runs one sequence)."""
-        if self.sequences == 1 and not self.batch_invariant:
+        after another, unless batch-invariant or speculating (then the batch context runs one sequence)."""
+        if self.sequences == 1 and not (self.batch_invariant or self.speculate):
             for index, request in enumerate(requests):
                 yield index, self.generate(request)
             return
@@ -155,7 +157,7 @@ class LlamaCppBackend:
             self._multi = MultiSequenceContext(
                 self._llama_cpp, self._llm.model, self._vocab, self.n_vocab, self._seq_ctx, self.sequences,
                 self.threads, lambda ids: self._llm.detokenize(ids), self.fast_forward,
-                invariant=self.batch_invariant)
+                invariant=self.batch_invariant, speculate=self.speculate)
 
         def jobs() -> Iterator[Job]:
             for request in requests:
@@ -165,8 +167,13 @@ class LlamaCppBackend:
         yield from self._multi.stream(jobs(), self.name, self.model_id)
 
     def batch_rows(self) -> dict[str, int]:
-        """Rows the batch context has decoded, by kind (prefill, decode, padding); empty before its first use."""
+        """Rows the batch context has decoded, by kind (prefill, decode, padding, draft); empty before its first
+        use."""
         return dict(self._multi.rows) if self._multi is not None else {}
+
+    def drafts_accepted(self) -> int:
+        """Draft rows (speculating) whose guess the sequence then picked."""
+        return self._multi.drafts_accepted if self._multi is not None else 0
 
     def _prefill(self, prompt: list[int]) -> int:
         """Keep the longest cached prefix, evaluate the rest; returns how many prompt tokens were reused."""

@@ -31,10 +31,15 @@ class LocalOptions:
     sequences: int = 1  # requests served at once: llama.cpp decodes them together (`generate_stream`)
     # llama.cpp: every request decoded in fixed-shape steps, so its text is the same at any `sequences`
     batch_invariant: bool = False
+    # llama.cpp: up to this many tokens a step guessed from the request's own prompt and output, kept where the
+    # model picks them (prompt-lookup speculation, in the batch context)
+    speculate: int = 0
 
     def __post_init__(self) -> None:
         if not 1 <= self.sequences <= 64:
             raise ValueError(f"sequences must be 1..64, not {self.sequences}")
+        if not 0 <= self.speculate <= 16:
+            raise ValueError(f"speculate must be 0..16, not {self.speculate}")
 
     def threads(self) -> int:
         """Threads to run with."""

@@ -171,12 +171,13 @@ def measure(config: SweepConfig, model: str, episodes: int, repeats: int, *, fas
 
 
 def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: int, parallel: int, *,
-                     fast_forward: bool = True, invariant: bool = False, raw: bool = True,
+                     fast_forward: bool = True, invariant: bool = False, speculate: int = 0, raw: bool = True,
                      progress: Any = None) -> dict[str, Any]:
     """The slice with `parallel` episodes in flight, `repeats` times (the batch context's held prefix
     forgotten before each): wall time and throughput of the whole slice, the rows the batch context
     decoded by kind, and raw llama.cpp replaying the same token work through the same K-slot schedule
-    (`raw_llama.RawBatchLlama`). `invariant`: the batch-invariant mode, the replay too. Model loading apart."""
+    (`raw_llama.RawBatchLlama`). `invariant`: the batch-invariant mode, the replay too. `speculate`: up to that
+    many looked-up guesses a step (no raw replay: it has no guesses to replay). Model loading apart."""
     from nlap_local.backends.fetch import require_cached
     from nlap_local.backends.llamacpp import LlamaCppBackend
     from nlap_local.backends.modelref import resolve_model
@@ -189,7 +190,8 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
     chosen = bench_cells(config, entry.ref, episodes)
     clock = time.perf_counter()
     backend = LlamaCppBackend.from_entry(entry, LocalOptions(fast_forward=fast_forward, sequences=parallel,
-                                                             batch_invariant=invariant))
+                                                             batch_invariant=invariant, speculate=speculate))
+    raw = raw and not speculate
     load_s = time.perf_counter() - clock
     walls, raws, tokens = [], [], {}
     outputs: dict[str, str] = {}  # cell -> hash of its raw output, to count what differs between K
@@ -230,13 +232,13 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
                         raws.append(replay.replay(jobs))
                     finally:
                         replay.close()
-        rows = backend.batch_rows()
+        rows, accepted = backend.batch_rows(), backend.drafts_accepted()
     finally:
         backend.close()
     wall = statistics.median(walls)
     result: dict[str, Any] = {
         "model": entry.ref, "threads": backend.threads, "parallel": parallel, "fast_forward": fast_forward,
-        "batch_invariant": invariant, "rows": rows,
+        "batch_invariant": invariant, "speculate": speculate, "rows": rows, "drafts_accepted": accepted,
         "row_shares": {k: v / max(1, sum(rows.values())) for k, v in rows.items()},
         "episodes": len(chosen), "repeats": repeats, "load_s": round(load_s, 2), "wall_s": round(wall, 2),
         "wall_per_pass": [round(w, 2) for w in walls], "episodes_per_hour": round(3600 * len(chosen) / wall, 1),

@@ -24,13 +24,16 @@ from nlap_local.core.progress import note
                    "slice is timed and raw llama.cpp replays its token work through the same K-slot schedule.")
 @click.option("--batch-invariant", is_flag=True,
               help="With --parallel: decode in the batch-invariant mode (fixed-shape steps; the raw replay too).")
+@click.option("--speculate", type=click.IntRange(0, 16), default=0, show_default=True,
+              help="With --parallel: decode up to N guessed tokens a step, looked up in each episode's own prompt "
+                   "and output, kept where the model picks them (no raw replay).")
 @click.option("--raw/--no-raw", default=True, show_default=True,
               help="With --parallel: also time the raw llama.cpp replay (doubles the bench's time).")
 @click.option("--profile", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write a cProfile of the first pass's kit episodes here and list its top functions.")
 @json_option
 def bench_episode(model: str | None, config_path: Path | None, episodes: int, repeats: int, fast_forward: bool,
-                  parallel: int | None, batch_invariant: bool, raw: bool, profile: Path | None,
+                  parallel: int | None, batch_invariant: bool, speculate: int, raw: bool, profile: Path | None,
                   as_json: bool) -> None:
     """Run a sweep's first model episodes through the kit (simulate, describe, prompt, generate under the
     grammar, parse, execute, store) and replay each one's token work on raw llama.cpp: the same GGUF, the
@@ -45,13 +48,14 @@ def bench_episode(model: str | None, config_path: Path | None, episodes: int, re
     if episodes < 1 or repeats < 1:
         raise click.BadParameter("--episodes and --repeats must be at least 1")
     config = load_sweep(config_path or REPO_DIR / "configs" / "reproduce-small.toml")
-    if batch_invariant and parallel is None:
-        raise click.BadParameter("the batch-invariant mode is measured in throughput mode: add --parallel K")
+    if (batch_invariant or speculate) and parallel is None:
+        raise click.BadParameter("the batch-invariant mode and speculation are measured in throughput mode: "
+                                 "add --parallel K")
     if parallel is not None:
         if profile:
             raise click.BadParameter("--profile times episodes one at a time; leave out --parallel")
-        _throughput(config, model or DEFAULT_MODEL, episodes, repeats, parallel, fast_forward, batch_invariant, raw,
-                    as_json)
+        _throughput(config, model or DEFAULT_MODEL, episodes, repeats, parallel, fast_forward, batch_invariant,
+                    speculate, raw, as_json)
         return
     result = measure(config, model or DEFAULT_MODEL, episodes, repeats, fast_forward=fast_forward,
                      profile=profile, progress=note)
@@ -81,11 +85,12 @@ def bench_episode(model: str | None, config_path: Path | None, episodes: int, re
 
 
 def _throughput(config: object, model: str, episodes: int, repeats: int, parallel: int, fast_forward: bool,
-                invariant: bool, raw: bool, as_json: bool) -> None:
+                invariant: bool, speculate: int, raw: bool, as_json: bool) -> None:
     from nlap_local.benchmarks.episode import measure_parallel
 
     result = measure_parallel(config, model, episodes, repeats, parallel,  # type: ignore[arg-type]
-                              fast_forward=fast_forward, invariant=invariant, raw=raw, progress=note)
+                              fast_forward=fast_forward, invariant=invariant, speculate=speculate, raw=raw,
+                              progress=note)
     if as_json:
         emit_json(result)
         return
@@ -97,13 +102,16 @@ def _throughput(config: object, model: str, episodes: int, repeats: int, paralle
             ["completion tokens (forced)", f"{result['completion_tokens']} ({result['forced_tokens']})"],
             ["episodes solved", f"{result['solved']} / {result['episodes']}"]]
     if result["rows"]:
-        rows.append(["rows decoded: prefill / decode / padding", " / ".join(
-            f"{result['rows'][k]} ({result['row_shares'][k]:.0%})" for k in ("prefill", "decode", "padding"))])
+        rows.append(["rows decoded: prefill / decode / padding / draft", " / ".join(
+            f"{result['rows'][k]} ({result['row_shares'][k]:.0%})" for k in ("prefill", "decode", "padding", "draft"))])
+    if speculate:
+        rows.append(["draft rows kept", f"{result['drafts_accepted']} of {result['rows'].get('draft', 0)}"])
     if "raw_s" in result:
         rows += [["raw llama.cpp, same schedule", f"{result['raw_s']:.2f} s"],
                  ["kit wall / raw (target <= 1.10)", f"{result['wall_over_raw']:.3f}"]]
     rows += [["model load (apart)", f"{result['load_s']} s"], ["peak RSS", f"{result['peak_rss_mb']} MB"]]
     emit_table(f"nlap bench episode: {result['model']}, {result['episodes']} episodes, {result['threads']} threads "
                f"({repeats} pass(es), fast-forward {'on' if fast_forward else 'off'}"
-               f"{', batch-invariant' if invariant else ''})", ["", "value"], rows,
+               f"{', batch-invariant' if invariant else ''}{f', {speculate} guesses a step' if speculate else ''})",
+               ["", "value"], rows,
                justify={"value": "right"})

@@ -40,46 +40,61 @@ def _ks(text: str) -> list[int]:
               help="Measure the batch-invariant mode (fixed-shape steps).")
 @click.option("--fast", "modes", flag_value="fast", multiple=True,
               help="Measure the default mode; give both flags to measure both, each against its own K = 1.")
+@click.option("--speculate", type=click.IntRange(0, 16), default=0, show_default=True,
+              help="Also measure each mode with speculation: up to N guessed tokens a step, looked up in each "
+                   "episode's prompt and output (modes lookupN and invariant-lookupN; no raw replay).")
 @click.option("--save", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Keep each (model, K) result here as <model>-k<K>.json; a result already there is reused, so "
                    "an interrupted benchmark resumes (delete the folder to measure again).")
 @json_option
 def bench_throughput(models: tuple[str, ...], parallel: str, episodes: int, config_path: Path | None,
-                     modes: tuple[str, ...], no_raw: tuple[str, ...], save: Path | None, as_json: bool) -> None:
+                     modes: tuple[str, ...], speculate: int, no_raw: tuple[str, ...], save: Path | None,
+                     as_json: bool) -> None:
     """For each model, mode and K, `nlap bench episode --parallel K` in its own process (so peak RSS is that
     run's): the slice's wall time with K episodes in flight, model episodes per hour, the speed-up over
-    K = 1 of the fastest mode measured, kit wall / raw llama.cpp on the same K-slot schedule, how many texts
-    differ from K = 1's in the same mode, the rows that were padding, and peak RSS. One pass each; run it
-    alone on the machine (under the shared lock)."""
+    K = 1 of the default mode, kit wall / raw llama.cpp on the same K-slot schedule, how many texts differ
+    from K = 1's in the same mode without guesses, the rows that were padding and guesses (and the share of
+    guesses kept), and peak RSS. One pass each; run it alone on the machine (under the shared lock)."""
     ks = _ks(parallel)
+    chosen = []
+    for mode in dict.fromkeys(modes or ("fast",)):
+        chosen += [mode, *([_guessing(mode, speculate)] if speculate else [])]
     results: list[dict[str, Any]] = []
     for model in models or MODELS:
-        for mode in dict.fromkeys(modes or ("fast",)):
+        for mode in chosen:
             for k in ks:
-                results.append(_measure(model, k, episodes, config_path, model not in no_raw, mode == "invariant",
-                                        save))
+                results.append(_measure(model, k, episodes, config_path, model not in no_raw, mode, save))
     if as_json:
         emit_json({"results": results})
         return
     base = {(r["model"], _mode(r)): r for r in results if r["parallel"] == 1}
     rows = []
     for r in results:
-        one = base.get((r["model"], _mode(r)))
+        # texts against K = 1 of the same mode without guesses: batch-invariant, guessing changes none
+        one = base.get((r["model"], "invariant" if r.get("batch_invariant") else "fast"))
         fastest = base.get((r["model"], "fast")) or one
         speedup = f"{r['episodes_per_hour'] / fastest['episodes_per_hour']:.2f}x" if fastest else ""
-        padding = r.get("row_shares", {}).get("padding")
+        padding, draft = r.get("row_shares", {}).get("padding"), r.get("row_shares", {}).get("draft")
+        kept = f" ({r['drafts_accepted'] / max(1, r['rows']['draft']):.0%} kept)" if draft else ""
         rows.append([r["model"], _mode(r), r["parallel"], f"{r['wall_s']:.1f}", f"{r['episodes_per_hour']:.0f}",
                      speedup, f"{r['completion_tokens_per_s']:.1f}",
                      f"{r['wall_over_raw']:.3f}" if "wall_over_raw" in r else "",
                      f"{r['solved']}/{r['episodes']}" if "solved" in r else "", _differing(r, one),
-                     f"{padding:.0%}" if padding is not None else "", f"{r['peak_rss_mb']:.0f}"])
+                     f"{padding:.0%}" if padding is not None else "", f"{draft:.0%}{kept}" if draft else "",
+                     f"{r['peak_rss_mb']:.0f}"])
     emit_table(f"nlap bench throughput: the first {episodes} model episodes, K in flight",
                ["model", "mode", "K", "wall s", "episodes/h", "vs fast K=1", "completion tok/s", "kit/raw", "solved",
-                "outputs != K=1", "padding rows", "peak RSS MB"], rows)
+                "outputs != K=1", "padding rows", "guessed rows", "peak RSS MB"], rows)
+
+
+def _guessing(mode: str, speculate: int) -> str:
+    """The mode `mode` with `speculate` guessed tokens a step."""
+    return f"lookup{speculate}" if mode == "fast" else f"{mode}-lookup{speculate}"
 
 
 def _mode(result: dict[str, Any]) -> str:
-    return "invariant" if result.get("batch_invariant") else "fast"
+    mode = "invariant" if result.get("batch_invariant") else "fast"
+    return _guessing(mode, result["speculate"]) if result.get("speculate") else mode
 
 
 def _differing(result: dict[str, Any], one: dict[str, Any] | None) -> str:
@@ -90,21 +105,24 @@ def _differing(result: dict[str, Any], one: dict[str, Any] | None) -> str:
     return f"{sum(mine[c] != theirs.get(c) for c in mine)}/{len(mine)}"
 
 
-def _measure(model: str, k: int, episodes: int, config_path: Path | None, raw: bool, invariant: bool,
+def _measure(model: str, k: int, episodes: int, config_path: Path | None, raw: bool, mode: str,
              save: Path | None) -> dict[str, Any]:
+    """One (model, K, mode) in its own `nlap bench episode` process; mode: fast, invariant, lookupN or
+    invariant-lookupN."""
     from nlap_local.backends.modelref import model_slug
 
-    saved = save / f"{model_slug(model)}-k{k}{'-invariant' if invariant else ''}.json" if save else None
+    saved = save / f"{model_slug(model)}-k{k}{'' if mode == 'fast' else '-' + mode}.json" if save else None
     if saved is not None and saved.is_file():
         note(f"bench throughput: {model} K={k}: reusing {saved}")
         result: dict[str, Any] = json.loads(saved.read_text(encoding="utf-8"))
         return result
     command = [sys.executable, "-m", "nlap_local", "bench", "episode", "--model", model, "--episodes", str(episodes),
                "--repeats", "1", "--parallel", str(k), "--raw" if raw else "--no-raw", "--json",
-               *(["--batch-invariant"] if invariant else [])]
+               *(["--batch-invariant"] if mode.startswith("invariant") else []),
+               *(["--speculate", mode.rpartition("lookup")[2]] if "lookup" in mode else [])]
     if config_path:
         command += ["--config", str(config_path)]
-    note(f"bench throughput: {model} K={k}{' batch-invariant' if invariant else ''} ...")
+    note(f"bench throughput: {model} K={k}{'' if mode == 'fast' else ' ' + mode} ...")
     done = subprocess.run(command, stdout=subprocess.PIPE, text=True, check=False)
     if done.returncode != 0:
         raise click.ClickException(f"nlap bench episode --model {model} --parallel {k} failed "

@@ -98,6 +98,10 @@ def _default_out(config: Any) -> Path:
 @click.option("--batch-invariant/--no-batch-invariant", "batch_invariant", default=None,
               help="llama.cpp: decode in fixed-shape steps, so an episode's text is the same at any --parallel and "
                    "beside any other episodes (costs most at --parallel 1; the reproduction sweeps turn it on).")
+@click.option("--speculate", type=click.IntRange(0, 16), default=None,
+              help="llama.cpp: decode up to N guessed tokens a step, looked up in each episode's own prompt and "
+                   "output and kept where the model picks them (default 0; with --batch-invariant the records "
+                   "are the same as without it; docs/backends.md, \"Speculation from the prompt\").")
 @click.option("--n-ctx", "n_ctx", type=click.IntRange(256, 131072), default=None,
               help="Context window of a local backend, per sequence, in tokens (default: min(model's, 4096), more "
                    "for closed loops and programs; never past the model's own). Raise it when a prompt plus "
@@ -134,7 +138,8 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
                  conditions: tuple[str, ...], describers: tuple[str, ...], describer_options: tuple[str, ...],
                  benches: tuple[str, ...], backend: str | None,
                  max_tokens: int | None, temperature: float | None, top_p: float | None, top_k: int | None,
-                 sampling_seed: int | None, parallel: int | None, batch_invariant: bool | None, n_ctx: int | None,
+                 sampling_seed: int | None, parallel: int | None, batch_invariant: bool | None, speculate: int | None,
+                 n_ctx: int | None,
                  workers: int | None,
                  executor: str | None, address: str | None, transcripts: bool | None, gifs: bool | None,
                  out: Path | None, rerun_changed: bool, retry_errors: bool, make_report: bool, dry_run: bool,
@@ -161,7 +166,7 @@ def eval_command(config_path: Path | None, resume: Path | None, tasks: tuple[str
              "describers": _with_options(describers, describer_options), "benches": _split(benches),
              "backend": backend, "max_tokens": max_tokens, "temperature": temperature, "top_p": top_p,
              "top_k": top_k, "sampling_seed": sampling_seed, "parallel": parallel,
-             "batch_invariant": batch_invariant, "n_ctx": n_ctx,
+             "batch_invariant": batch_invariant, "speculate": speculate, "n_ctx": n_ctx,
              "workers": workers, "executor": executor, "address": address, "transcripts": transcripts,
              "gifs": gifs}
     config, run_dir = _config(config_path, resume, flags)

@@ -28,7 +28,7 @@ class Pace:
 # (`nlap bench throughput`'s 16 episodes) runs faster than the protocol's mix, so it would mislead.
 MEASURED: dict[tuple[str, int], Pace] = {
     ("qwen2.5-coder-0.5b-instruct-q4_k_m", 8): Pace(
-        11.7, "measured 2026-12-16 on 2 cores (Xeon): 75 cot episodes, docs/eval.md", False),
+        7.69, "measured 2026-12-24 on 2 cores (EPYC): make reproduce's 450 cot episodes, docs/results.md", False),
     ("qwen2.5-coder-1.5b-instruct-q4_k_m", 8): Pace(
         29.4, "measured 2026-12-22 on 2 cores (EPYC): 75 cot episodes in 36.8 min, docs/eval.md", False),
     ("smollm2-135m-instruct-q4_1", 1): Pace(

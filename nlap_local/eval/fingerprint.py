@@ -59,8 +59,11 @@ class Fingerprints:
                                           bench.facts(cell.task).example_task)})
         if self.config.batch_invariant and backend not in SERVER_BATCHED:  # the same text at any parallel
             out["batch_invariant"] = True
-        elif self.config.parallel > 1:  # batched matrix products may round differently (measured: docs/eval.md)
-            out["parallel"] = self.config.parallel
+        else:
+            if self.config.parallel > 1:  # batched matrix products may round differently (docs/eval.md)
+                out["parallel"] = self.config.parallel
+            if self.config.speculate and backend == "llama_cpp":  # so may a step's guessed rows
+                out["speculate"] = self.config.speculate
         if self.config.n_ctx is not None:  # the KV buffer's size may change how attention rounds
             out["n_ctx"] = self.config.n_ctx
         return out

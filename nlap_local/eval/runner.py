@@ -175,7 +175,7 @@ class PlannerCells:
 
             window = self.config.n_ctx or context_window([c for c in self.config.conditions if c != NO_CONDITION])
             options = LocalOptions(sequences=self.config.parallel, n_ctx=window,
-                                   batch_invariant=self.config.batch_invariant)
+                                   batch_invariant=self.config.batch_invariant, speculate=self.config.speculate)
             self._backend = (self.factory(cell.model) if self.factory
                              else load_backend(cell.model, self.config.backend, options=options))
             self._model = cell.model
@@ -229,12 +229,14 @@ def record_from_run(cell: Cell, run: EpisodeRun, total: float, sha256: str, sett
 
 
 def with_batching(record: dict[str, Any], config: SweepConfig) -> dict[str, Any]:
-    """A record with the sweep's `parallel` (model episodes in flight) in its provenance, and whether its text
-    is batch-invariant (never a server's: it batches as it likes)."""
+    """A record with the sweep's `parallel` (model episodes in flight) in its provenance, whether its text
+    is batch-invariant (never a server's: it batches as it likes), and the guessed tokens a step llama.cpp
+    decoded it with (`speculate`)."""
     from nlap_local.backends.ids import SERVER_BATCHED
 
     invariant = config.batch_invariant and record.get("backend") not in SERVER_BATCHED
-    return {**record, "parallel": config.parallel, "batch_invariant": invariant}
+    speculate = config.speculate if record.get("backend") == "llama_cpp" else 0
+    return {**record, "parallel": config.parallel, "batch_invariant": invariant, "speculate": speculate}
 
 
 def run_baseline_cell(config: SweepConfig, run_dir: str, cell: Cell) -> dict[str, Any]:

@@ -23,8 +23,9 @@ NO_CONDITION = "-"  # baselines ignore the prompt condition; one cell per episod
 TASK_SETS = ("paper", "all")
 LEVEL_CHOICES = ("paper", "all", "L1", "L2", "L3", "L4")
 SWEEP_KEYS = ("name", "bench", "tasks", "levels", "episodes", "first_seed", "models", "conditions", "describers",
-              "backend", "decoding", "max_tokens", "parallel", "batch_invariant", "n_ctx", "workers", "transcripts",
+              "backend", "decoding", "max_tokens", "parallel", "batch_invariant", "speculate", "n_ctx", "workers", "transcripts",
               "gifs", "executor", "address")
+SPECULATE_MOST = 16  # guessed tokens a step (backends.options.LocalOptions)
 N_CTX_RANGE = (256, 131072)  # a context window in tokens; a model's own window caps it when it loads
 EXECUTORS = ("local", "ray")  # where model episodes run: this process, or a Ray cluster (eval.ray_executor)
 
@@ -56,6 +57,9 @@ class SweepConfig:
     # llama.cpp: decode in fixed-shape steps, so a record's text is the same at any `parallel` and beside any
     # other episodes (docs/backends.md, "Batch-invariant decoding")
     batch_invariant: bool = False
+    # llama.cpp: up to this many guessed tokens a decode step, looked up in the episode's own prompt and output,
+    # kept where the model picks them; batch-invariant, the records are the same as without it
+    speculate: int = 0
     n_ctx: int | None = None  # a local backend's context window per sequence (None: what the conditions need)
     workers: int = 2  # processes for the baselines (measured: 2 halve their time on 2 cores); models use one
     transcripts: bool = True  # one JSON transcript per model episode (prompt, output, steps)
@@ -86,6 +90,7 @@ class SweepConfig:
                 # only when set: a flags-only sweep's folder is named by this dict's hash, and older ones resume
                 **({"n_ctx": self.n_ctx} if self.n_ctx is not None else {}),
                 **({"batch_invariant": True} if self.batch_invariant else {}),
+                **({"speculate": self.speculate} if self.speculate else {}),
                 **({"benches": list(self.benches)} if self.benches != (KIT,) else {})}
 
 
@@ -165,6 +170,8 @@ def validate(config: SweepConfig) -> SweepConfig:
         raise ConfigError(f"workers must be at least 1, not {config.workers}.")
     if not 1 <= config.parallel <= 64:
         raise ConfigError(f"parallel must be 1 .. 64, not {config.parallel}.")
+    if not 0 <= config.speculate <= SPECULATE_MOST:
+        raise ConfigError(f"speculate must be 0 .. {SPECULATE_MOST}, not {config.speculate}.")
     if config.n_ctx is not None and not N_CTX_RANGE[0] <= config.n_ctx <= N_CTX_RANGE[1]:
         raise ConfigError(f"n_ctx must be {N_CTX_RANGE[0]} .. {N_CTX_RANGE[1]}, not {config.n_ctx}.")
     if config.executor not in EXECUTORS:
@@ -273,6 +280,7 @@ def load_sweep(path: Path) -> SweepConfig:
             describers=describers(), benches=names("bench", base.benches), backend=reader.get("backend", str, None),
             workers=count("workers", base.workers, 1), parallel=count("parallel", base.parallel, 1),
             n_ctx=reader.get("n_ctx", int, None), batch_invariant=reader.get("batch_invariant", bool, False),
+            speculate=count("speculate", 0, 0),
             transcripts=reader.get("transcripts", bool, True),
             gifs=reader.get("gifs", bool, False), executor=reader.get("executor", str, "local"),
             address=reader.get("address", str, None), name=reader.get("name", str, path.stem), source=str(path),

@@ -119,6 +119,14 @@ def test_bench_throughput_times_the_slice_with_k_in_flight_and_keeps_each_result
     assert one["batch_invariant"] and two["batch_invariant"] and one["outputs"] == two["outputs"]
     assert one["rows"]["padding"] > one["rows"]["decode"] > 0  # K = 1 decodes 8 rows a step, 7 of them padding
     assert (saved / f"{default_model.id}-k2-invariant.json").is_file()
+    # K = 2's invariant result reused, then guessing 2 tokens a step: K = 1's texts
+    at_two = [a if a != "1,2" else "2" for a in args]
+    guessing = nlap(*at_two, "--batch-invariant", "--speculate", "2")
+    assert guessing.returncode == 0, guessing.stderr
+    plain, lookup = json.loads(guessing.stdout)["results"]
+    assert plain == two and lookup["speculate"] == 2 and lookup["outputs"] == one["outputs"]
+    assert "raw_s" not in lookup and lookup["rows"]["draft"] >= lookup["drafts_accepted"] >= 0
+    assert (saved / f"{default_model.id}-k2-invariant-lookup2.json").is_file()
 
 
 def test_bench_all_writes_machine_commands_and_tables(tmp_path: Path) -> None:

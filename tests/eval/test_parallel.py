@@ -14,6 +14,7 @@ import pytest
 
 from nlap_local.backends.protocol import GenerationRequest
 from nlap_local.backends.scripted import ScriptedBackend
+from nlap_local.core.errors import ConfigError
 from nlap_local.eval.recdiff import TIMING_FIELDS, run_differences
 from nlap_local.eval.run import SettingsChanged, SweepInterrupted, run_sweep, store_for
 from nlap_local.eval.store import cell_key
@@ -85,6 +86,23 @@ def test_batch_invariant_records_say_so_and_resume_at_any_k_but_not_in_the_other
     assert again.skipped == 18 and again.ran == 0
     with pytest.raises(SettingsChanged, match=r"batch_invariant: True -> \(unset\)"):
         run_sweep(sweep(models=(MODEL,), parallel=4), tmp_path, progress=False, factory=scripted(4))
+
+
+def test_speculation_is_a_setting_of_default_mode_records_and_none_of_batch_invariant_ones(tmp_path: Path) -> None:
+    fast, invariant = tmp_path / "fast", tmp_path / "invariant"
+    run_sweep(sweep(models=(MODEL,), parallel=2, speculate=3), fast, progress=False, factory=scripted(2))
+    assert all(r["settings"]["speculate"] == 3 for r in store_for(fast).load().records)
+    with pytest.raises(SettingsChanged, match=r"speculate: 3 -> \(unset\)"):  # its guessed rows may round apart
+        run_sweep(sweep(models=(MODEL,), parallel=2), fast, progress=False, factory=scripted(2))
+    # batch-invariant, a kept guess is what a one-token step computes: the same records, nothing reruns
+    run_sweep(sweep(models=(MODEL,), parallel=2, batch_invariant=True, speculate=3), invariant, progress=False,
+              factory=scripted(2))
+    assert not any("speculate" in r["settings"] for r in store_for(invariant).load().records)
+    again = run_sweep(sweep(models=(MODEL,), parallel=4, batch_invariant=True), invariant, progress=False,
+                      factory=scripted(4))
+    assert again.skipped == 18 and again.ran == 0
+    with pytest.raises(ConfigError, match=r"speculate must be 0 \.\. 16"):
+        sweep(speculate=17)
 
 
 def test_ctrl_c_with_episodes_in_flight_keeps_the_finished_ones_and_resumes(tmp_path: Path) -> None:

@@ -1,7 +1,7 @@
 """The real default model (SmolLM2-135M, llama.cpp, greedy) in a two-episode `nlap eval`: a second run gives the
 same records but for timings, and a SIGKILL inside an LLM call, then a restart, loses and changes nothing; the
-same with both episodes in flight (`--parallel 2`); in the batch-invariant mode K = 1 and K = 2 give the same
-records."""
+same with both episodes in flight (`--parallel 2`); in the batch-invariant mode K = 1 and K = 2 with guessed
+tokens give the same records."""
 
 from __future__ import annotations
 
@@ -99,17 +99,18 @@ def test_two_in_flight_twice_give_identical_records(reference: Path, tmp_path: P
 
 def test_batch_invariant_gives_the_same_records_one_at_a_time_and_two_in_flight(default_model: ModelEntry,
                                                                                    tmp_path: Path) -> None:
-    """`--batch-invariant`: the records of K = 1 and K = 2 differ only in timings and K, and a folder run at one
-    K resumes at the other with nothing to redo."""
+    """`--batch-invariant`: the records of K = 1 and of K = 2 guessing 3 tokens a step (`--speculate 3`) differ
+    only in timings, K and the guesses, and a folder run at one K resumes at the other with nothing to redo."""
     one, two = tmp_path / "one", tmp_path / "two"
-    for run, k in ((one, "1"), (two, "2")):
-        subprocess.run([*command(run), "--batch-invariant", "--parallel", k], capture_output=True, text=True,
-                       timeout=300, check=True)
-    assert run_differences(one, two, ignore=TIMING_FIELDS | {"parallel"}) == []
+    for run, extra in ((one, ["--parallel", "1"]), (two, ["--parallel", "2", "--speculate", "3"])):
+        subprocess.run([*command(run), "--batch-invariant", *extra], capture_output=True, text=True, timeout=300,
+                       check=True)
+    assert run_differences(one, two, ignore=TIMING_FIELDS | {"parallel", "speculate"}) == []
     records = RecordStore(one / "records.jsonl").load().records
     assert len(records) == 2 and all(r["batch_invariant"] and r["completion_tokens"] > 0 for r in records)
-    done = subprocess.run([*command(one), "--batch-invariant", "--parallel", "2"], capture_output=True, text=True,
-                          timeout=300, check=True)
+    assert {r["speculate"] for r in RecordStore(two / "records.jsonl").load().records} == {3}
+    done = subprocess.run([*command(one), "--batch-invariant", "--parallel", "2", "--speculate", "3"],
+                          capture_output=True, text=True, timeout=300, check=True)
     assert "2 of 2 episodes already done" in done.stderr, done.stderr
 
 
