@@ -14,6 +14,9 @@ def machine_threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+SPECULATE_MOST = 16  # guessed tokens a step, at most (`LocalOptions.speculate`)
+
+
 @dataclass(frozen=True)
 class LocalOptions:
     """How a local backend loads its model.
@@ -38,8 +41,8 @@ class LocalOptions:
     def __post_init__(self) -> None:
         if not 1 <= self.sequences <= 64:
             raise ValueError(f"sequences must be 1..64, not {self.sequences}")
-        if not 0 <= self.speculate <= 16:
-            raise ValueError(f"speculate must be 0..16, not {self.speculate}")
+        if not 0 <= self.speculate <= SPECULATE_MOST:
+            raise ValueError(f"speculate must be 0..{SPECULATE_MOST}, not {self.speculate}")
 
     def threads(self) -> int:
         """Threads to run with."""

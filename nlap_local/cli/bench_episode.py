@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from nlap_local.backends.options import SPECULATE_MOST
 from nlap_local.cli.output import emit_json, emit_table, json_option
 from nlap_local.core.progress import note
 
@@ -24,7 +25,7 @@ from nlap_local.core.progress import note
                    "slice is timed and raw llama.cpp replays its token work through the same K-slot schedule.")
 @click.option("--batch-invariant", is_flag=True,
               help="With --parallel: decode in the batch-invariant mode (fixed-shape steps; the raw replay too).")
-@click.option("--speculate", type=click.IntRange(0, 16), default=0, show_default=True,
+@click.option("--speculate", type=click.IntRange(0, SPECULATE_MOST), default=0, show_default=True,
               help="With --parallel: decode up to N guessed tokens a step, looked up in each episode's own prompt "
                    "and output, kept where the model picks them (no raw replay).")
 @click.option("--raw/--no-raw", default=True, show_default=True,

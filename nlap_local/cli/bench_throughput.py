@@ -10,6 +10,7 @@ from typing import Any
 
 import click
 
+from nlap_local.backends.options import SPECULATE_MOST
 from nlap_local.cli.output import emit_json, emit_table, json_option
 from nlap_local.core.progress import note
 
@@ -40,7 +41,7 @@ def _ks(text: str) -> list[int]:
               help="Measure the batch-invariant mode (fixed-shape steps).")
 @click.option("--fast", "modes", flag_value="fast", multiple=True,
               help="Measure the default mode; give both flags to measure both, each against its own K = 1.")
-@click.option("--speculate", type=click.IntRange(0, 16), default=0, show_default=True,
+@click.option("--speculate", type=click.IntRange(0, SPECULATE_MOST), default=0, show_default=True,
               help="Also measure each mode with speculation: up to N guessed tokens a step, looked up in each "
                    "episode's prompt and output (modes lookupN and invariant-lookupN; no raw replay).")
 @click.option("--save", type=click.Path(file_okay=False, path_type=Path), default=None,

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
+from nlap_local.backends.options import SPECULATE_MOST
 from nlap_local.cli.output import emit_json, json_option, option_pairs
 
 if TYPE_CHECKING:
@@ -98,7 +99,7 @@ def _default_out(config: Any) -> Path:
 @click.option("--batch-invariant/--no-batch-invariant", "batch_invariant", default=None,
               help="llama.cpp: decode in fixed-shape steps, so an episode's text is the same at any --parallel and "
                    "beside any other episodes (costs most at --parallel 1; the reproduction sweeps turn it on).")
-@click.option("--speculate", type=click.IntRange(0, 16), default=None,
+@click.option("--speculate", type=click.IntRange(0, SPECULATE_MOST), default=None,
               help="llama.cpp: decode up to N guessed tokens a step, looked up in each episode's own prompt and "
                    "output and kept where the model picks them (default 0; with --batch-invariant the records "
                    "are the same as without it; docs/backends.md, \"Speculation from the prompt\").")

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from nlap_local.backends.options import SPECULATE_MOST
 from nlap_local.core.errors import ConfigError, NlapError, UnknownNameError
 from nlap_local.core.registry import unknown_name
 from nlap_local.core.tomlfile import TableReader, line_of_value, load_toml
@@ -25,7 +26,6 @@ LEVEL_CHOICES = ("paper", "all", "L1", "L2", "L3", "L4")
 SWEEP_KEYS = ("name", "bench", "tasks", "levels", "episodes", "first_seed", "models", "conditions", "describers",
               "backend", "decoding", "max_tokens", "parallel", "batch_invariant", "speculate", "n_ctx", "workers", "transcripts",
               "gifs", "executor", "address")
-SPECULATE_MOST = 16  # guessed tokens a step (backends.options.LocalOptions)
 N_CTX_RANGE = (256, 131072)  # a context window in tokens; a model's own window caps it when it loads
 EXECUTORS = ("local", "ray")  # where model episodes run: this process, or a Ray cluster (eval.ray_executor)
 
