@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +30,15 @@ class GgufInfo:
 
 
 def read_gguf_info(path: Path) -> GgufInfo:
-    """Parse the header of `path`; a file that is not GGUF or is cut short raises ModelFileError."""
+    """Parse the header of `path`; a file that is not GGUF or is cut short raises ModelFileError. A file
+    already read, unchanged since (same size and modification time), is not parsed again: a model load reads
+    the header several times, and walking a 49k-token vocabulary in Python takes about 0.4 s each."""
+    stat = path.stat()
+    return _read(path.resolve(), stat.st_size, stat.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=32)
+def _read(path: Path, size: int, mtime_ns: int) -> GgufInfo:
     try:
         with path.open("rb") as handle:
             return _parse(handle, path)

@@ -246,7 +246,7 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
         "outputs": dict(sorted(outputs.items())),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
     if raws:
-        result.update({"raw_s": round(statistics.median(raws), 2),
+        result.update({"raw_s": round(statistics.median(raws), 2), "raw_per_pass": [round(r, 2) for r in raws],
                        "wall_over_raw": round(wall / statistics.median(raws), 4)})
     return result
 

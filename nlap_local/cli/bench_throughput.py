@@ -33,6 +33,9 @@ def _ks(text: str) -> list[int]:
 @click.option("--parallel", "parallel", default="1,2,4,8", show_default=True, help="The K values, comma-separated.")
 @click.option("--episodes", type=click.IntRange(1), default=16, show_default=True,
               help="The first model episodes of the sweep (reproduce-small unless --config).")
+@click.option("--repeats", type=click.IntRange(1), default=1, show_default=True,
+              help="Passes over the slice in each process, the raw replay after each kit pass (medians are "
+                   "shown): kit / raw then compares passes minutes apart, not a whole run's drift.")
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
               help="Sweep TOML whose first model episodes form the slice.")
 @click.option("--no-raw-for", "no_raw", multiple=True, default=NO_RAW, show_default=True,
@@ -45,10 +48,10 @@ def _ks(text: str) -> list[int]:
               help="Also measure each mode with speculation: up to N guessed tokens a step, looked up in each "
                    "episode's prompt and output (modes lookupN and invariant-lookupN; no raw replay).")
 @click.option("--save", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Keep each (model, K) result here as <model>-k<K>.json; a result already there is reused, so "
-                   "an interrupted benchmark resumes (delete the folder to measure again).")
+              help="Keep each result here as <model>-k<K>[-<mode>][-r<repeats>].json; a result already there is "
+                   "reused, so an interrupted benchmark resumes (delete the folder to measure again).")
 @json_option
-def bench_throughput(models: tuple[str, ...], parallel: str, episodes: int, config_path: Path | None,
+def bench_throughput(models: tuple[str, ...], parallel: str, episodes: int, repeats: int, config_path: Path | None,
                      modes: tuple[str, ...], speculate: int, no_raw: tuple[str, ...], save: Path | None,
                      as_json: bool) -> None:
     """For each model, mode and K, `nlap bench episode --parallel K` in its own process (so peak RSS is that
@@ -64,7 +67,7 @@ def bench_throughput(models: tuple[str, ...], parallel: str, episodes: int, conf
     for model in models or MODELS:
         for mode in chosen:
             for k in ks:
-                results.append(_measure(model, k, episodes, config_path, model not in no_raw, mode, save))
+                results.append(_measure(model, k, episodes, repeats, config_path, model not in no_raw, mode, save))
     if as_json:
         emit_json({"results": results})
         return
@@ -106,19 +109,20 @@ def _differing(result: dict[str, Any], one: dict[str, Any] | None) -> str:
     return f"{sum(mine[c] != theirs.get(c) for c in mine)}/{len(mine)}"
 
 
-def _measure(model: str, k: int, episodes: int, config_path: Path | None, raw: bool, mode: str,
+def _measure(model: str, k: int, episodes: int, repeats: int, config_path: Path | None, raw: bool, mode: str,
              save: Path | None) -> dict[str, Any]:
     """One (model, K, mode) in its own `nlap bench episode` process; mode: fast, invariant, lookupN or
     invariant-lookupN."""
     from nlap_local.backends.modelref import model_slug
 
-    saved = save / f"{model_slug(model)}-k{k}{'' if mode == 'fast' else '-' + mode}.json" if save else None
+    name = f"{model_slug(model)}-k{k}{'' if mode == 'fast' else '-' + mode}{f'-r{repeats}' if repeats > 1 else ''}"
+    saved = save / f"{name}.json" if save else None
     if saved is not None and saved.is_file():
         note(f"bench throughput: {model} K={k}: reusing {saved}")
         result: dict[str, Any] = json.loads(saved.read_text(encoding="utf-8"))
         return result
     command = [sys.executable, "-m", "nlap_local", "bench", "episode", "--model", model, "--episodes", str(episodes),
-               "--repeats", "1", "--parallel", str(k), "--raw" if raw else "--no-raw", "--json",
+               "--repeats", str(repeats), "--parallel", str(k), "--raw" if raw else "--no-raw", "--json",
                *(["--batch-invariant"] if mode.startswith("invariant") else []),
                *(["--speculate", mode.rpartition("lookup")[2]] if "lookup" in mode else [])]
     if config_path:

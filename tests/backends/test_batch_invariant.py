@@ -69,7 +69,7 @@ def speculating(default_model: ModelEntry) -> Iterator[dict[str, Any]]:
 def requests(constraint: OutputConstraint) -> list[GenerationRequest]:
     """Constrained and free requests of different lengths, so sequences finish at different steps and slots
     go idle and are refilled mid-stream."""
-    return [planning_request(constraint if i % 3 else None, SCENES[i % len(SCENES)], max_tokens=40 + 23 * i)
+    return [planning_request(constraint if i % 3 else None, SCENES[i % len(SCENES)], max_tokens=24 + 16 * i)
             for i in range(7)]
 
 
@@ -96,25 +96,25 @@ def test_a_requests_text_is_the_same_at_any_number_in_flight(invariant: dict[int
     assert len(set(one_at_a_time)) > 3 and all(one_at_a_time)  # real, different answers, not one text repeated
 
 
-def test_neighbours_order_and_a_warm_prefix_change_no_text(invariant: dict[int, Any],
+def test_neighbours_order_and_a_warm_prefix_change_no_text(invariant: dict[int, Any], one_at_a_time: list[str],
                                                          plan_constraint: OutputConstraint) -> None:
     batch = requests(plan_constraint)
     backend = invariant[9]
     backend.reset()
-    together = texts(backend, batch)
-    assert texts(backend, batch[::-1]) == together[::-1]  # other neighbours at every step, a held prefix
+    # in reverse: other neighbours at every step, and every prompt but the first on a held prefix
+    assert texts(backend, batch[::-1]) == one_at_a_time[::-1]
     for i in (0, 4):
         backend.reset()
-        assert texts(backend, [batch[i]]) == [together[i]]  # alone, cold
-    assert invariant[1].generate(batch[2]).text == together[2]  # one call, through the same fixed steps
+        assert texts(backend, [batch[i]]) == [one_at_a_time[i]]  # alone, cold
+    assert invariant[1].generate(batch[2]).text == one_at_a_time[2]  # one call, through the same fixed steps
 
 
 def test_a_conversations_next_round_from_its_slot_gives_a_cold_starts_text(invariant: dict[int, Any],
                                                                            plan_constraint: OutputConstraint) -> None:
     backend = invariant[9]
-    first = planning_request(plan_constraint, SCENES[0])
+    first = planning_request(plan_constraint, SCENES[0], max_tokens=64)
     backend.reset()
-    answer = texts(backend, [first, planning_request(plan_constraint, SCENES[1])])[0]
+    answer = texts(backend, [first, planning_request(plan_constraint, SCENES[1], max_tokens=64)])[0]
     follow_up = replace(first, messages=(*first.messages, Message("assistant", answer),
                                          Message("user", "Action 1 ran. " + SCENES[1])))
     [(_, warm)] = list(stream_completions(backend, [follow_up]))

@@ -20,6 +20,7 @@ from nlap_local.backends.constraint import OutputConstraint, ReasoningPrefix
 from nlap_local.backends.errors import ConstraintError, HttpBackendError
 from nlap_local.backends.fetch import require_cached
 from nlap_local.backends.openai_http import HttpConfig, OpenAIHttpBackend
+from nlap_local.backends.options import machine_threads
 from nlap_local.benchmarks.backends import plan_schema
 from tests.waiting import wait_for
 
@@ -42,7 +43,8 @@ def llama_server(default_model: Any, tmp_path_factory: pytest.TempPathFactory) -
     log = tmp_path_factory.mktemp("llama-server") / "stderr.txt"
     with log.open("wb") as stderr:  # a file, not a pipe: nobody reads it while the server runs
         process = subprocess.Popen([sys.executable, "-m", "llama_cpp.server", "--model", str(model), "--host",
-                                    "127.0.0.1", "--port", str(port), "--n_threads", "2", "--n_ctx", "2048",
+                                    "127.0.0.1", "--port", str(port), "--n_threads", str(machine_threads()),
+                                    "--n_threads_batch", str(machine_threads()), "--n_ctx", "2048",
                                     "--verbose", "false"], stdout=subprocess.DEVNULL, stderr=stderr)
     base = f"http://127.0.0.1:{port}/v1"
 

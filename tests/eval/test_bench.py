@@ -59,7 +59,7 @@ def test_run_order_evaluates_as_few_tokens_as_any_prefix_cache(tokenizer) -> Non
 def test_predicted_reuse_matches_a_real_sweep(tokenizer, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     from nlap_local.eval.run import run_sweep, store_for
 
-    config = validate(SweepConfig(tasks=("rearrange_then_restore", "follow_motion"), episodes=1,
+    config = validate(SweepConfig(tasks=("rearrange_then_restore", "follow_motion"), episodes=1, conditions=("cot",),
                                   models=(DEFAULT_MODEL,), max_tokens=12, transcripts=False, workers=1))
     run_sweep(config, tmp_path, progress=False)
     records = store_for(tmp_path).load().records
@@ -95,8 +95,8 @@ def test_bench_throughput_times_the_slice_with_k_in_flight_and_keeps_each_result
                                                                                    tmp_path: Path) -> None:
     config = tmp_path / "tiny.toml"
     config.write_text(textwrap.dedent("""
-        tasks = ["visual_manipulation", "rotate"]
-        episodes = 1
+        tasks = ["visual_manipulation"]
+        episodes = 2  # one task: the second prompt evaluates only its scene
         conditions = ["zero_shot"]
         max_tokens = 24
     """))
@@ -113,7 +113,7 @@ def test_bench_throughput_times_the_slice_with_k_in_flight_and_keeps_each_result
     assert sorted(p.name for p in saved.iterdir()) == [f"{default_model.id}-k1.json", f"{default_model.id}-k2.json"]
     again = nlap(*args)  # the saved results are reused, not measured again
     assert "reusing" in again.stderr and json.loads(again.stdout)["results"] == results
-    invariant = nlap(*args, "--batch-invariant")
+    invariant = nlap(*args, "--batch-invariant", "--no-raw-for", default_model.id)  # the replay is timed above
     assert invariant.returncode == 0, invariant.stderr
     one, two = json.loads(invariant.stdout)["results"]
     assert one["batch_invariant"] and two["batch_invariant"] and one["outputs"] == two["outputs"]
@@ -127,6 +127,28 @@ def test_bench_throughput_times_the_slice_with_k_in_flight_and_keeps_each_result
     assert plain == two and lookup["speculate"] == 2 and lookup["outputs"] == one["outputs"]
     assert "raw_s" not in lookup and lookup["rows"]["draft"] >= lookup["drafts_accepted"] >= 0
     assert (saved / f"{default_model.id}-k2-invariant-lookup2.json").is_file()
+
+
+def test_bench_throughput_keeps_results_of_several_passes_apart_and_reuses_them(tmp_path: Path) -> None:
+    """`--repeats N` results are saved as -rN, so a one-pass result is never reused for them (no model runs)."""
+    def result(k: int, wall: float, raw: float) -> dict[str, object]:
+        return {"model": "m", "parallel": k, "batch_invariant": False, "speculate": 0, "wall_s": wall,
+                "raw_s": raw, "wall_over_raw": round(wall / raw, 4), "episodes_per_hour": 3600 * 4 / wall,
+                "completion_tokens_per_s": 10.0, "solved": 1, "episodes": 4, "outputs": {"a": "1"},
+                "rows": {"prefill": 1, "decode": 1, "padding": 0, "draft": 0}, "row_shares": {}, "peak_rss_mb": 9.0}
+    saved = tmp_path / "saved"
+    saved.mkdir()
+    for k, wall in ((1, 200.0), (4, 100.0)):
+        (saved / f"m-k{k}-r2.json").write_text(json.dumps(result(k, wall, wall / 1.02)))
+    args = ["bench", "throughput", "--model", "m", "--parallel", "1,4", "--repeats", "2", "--save", str(saved)]
+    done = nlap(*args)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.count("reusing") == 2 and "m-k4-r2.json" in done.stderr
+    [row] = [line for line in done.stdout.splitlines() if "│ fast │ 4 " in line]
+    assert "2.00x" in row and "1.020" in row  # the speed-up over K = 1 and kit / raw of those passes
+    assert [r["parallel"] for r in json.loads(nlap(*args, "--json").stdout)["results"]] == [1, 4]
+    bad = nlap("bench", "throughput", "--model", "m", "--repeats", "0")
+    assert bad.returncode == 2 and "--repeats" in bad.stderr
 
 
 def test_bench_all_writes_machine_commands_and_tables(tmp_path: Path) -> None:

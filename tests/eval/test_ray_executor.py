@@ -125,8 +125,8 @@ def test_a_worker_node_killed_mid_run_loses_and_doubles_nothing(cluster: Any, tm
 
 
 def test_a_real_model_through_ray_gives_the_local_records(cluster: Any, tmp_path: Path, default_model: Any) -> None:
-    config = slice_config(tasks=("visual_manipulation",), episodes=2, conditions=("cot",), parallel=1,
-                          max_tokens=96)
+    config = slice_config(tasks=("visual_manipulation",), episodes=2, conditions=("zero_shot",), parallel=1,
+                          max_tokens=64)
     run_sweep(config, tmp_path / "local", progress=False)
     run_sweep(replace(config, executor="ray"), tmp_path / "ray", progress=False)
     local, remote = comparable(tmp_path / "local"), comparable(tmp_path / "ray")

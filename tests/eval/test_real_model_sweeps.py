@@ -20,9 +20,10 @@ from nlap_local.eval.store import RecordStore, cell_key
 from tests.waiting import wait_for
 
 # Two cells of different tasks: the second prompt shares only the system prompt with the first, so its
-# prefill runs for seconds, a wide window to kill in. 48 tokens keep each episode near 7 s on 2 cores.
+# prefill runs for seconds, a wide window to kill in. `zero_shot` (no example: 1,268 prompt tokens to evaluate
+# against 2,296 for `cot`) and 48 tokens keep each episode near 3 s on 2 cores.
 SWEEP = ["eval", "--model", DEFAULT_MODEL, "--tasks", "rotate,visual_manipulation", "--episodes", "1",
-         "--condition", "cot", "--max-tokens", "48", "--workers", "1", "--no-report", "--quiet"]
+         "--condition", "zero_shot", "--max-tokens", "48", "--workers", "1", "--no-report", "--quiet"]
 
 
 def command(run: Path) -> list[str]:

@@ -17,6 +17,7 @@ import pytest
 
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.fetch import require_cached
+from nlap_local.backends.options import machine_threads
 from nlap_local.eval.run import run_sweep
 from nlap_local.eval.store import RecordStore
 from nlap_local.eval.sweep import SweepConfig, validate
@@ -48,9 +49,12 @@ def llama_cpp_server(model: Path, alias: str, log: Path) -> Iterator[str]:
     require_module("llama_cpp")
     require_module("uvicorn")
     port = free_port()
-    # n_ctx 4096 is what the in-process backend uses for this model: min(catalog context, 4096)
+    # n_ctx 4096 is what the in-process backend uses for this model: min(catalog context, 4096); threads: the
+    # cores this process may use (one under `make test`'s workers; more threads than cores spin and stall)
+    threads = str(machine_threads())
     command = [sys.executable, "-m", "llama_cpp.server", "--model", str(model), "--model_alias", alias,
-               "--host", "127.0.0.1", "--port", str(port), "--n_threads", "2", "--n_ctx", "4096", "--verbose", "false"]
+               "--host", "127.0.0.1", "--port", str(port), "--n_threads", threads, "--n_threads_batch", threads,
+               "--n_ctx", "4096", "--verbose", "false"]
     with log.open("wb") as stderr:  # a file, not a pipe: nobody reads it while the server runs
         process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr)
     base_url = f"http://127.0.0.1:{port}/v1"
@@ -89,7 +93,7 @@ def transcript(run: Path, record: Mapping[str, Any]) -> dict[str, Any]:
     return json.loads((run / record["transcript"]).read_text(encoding="utf-8"))
 
 
-def served_sweep(model: ModelEntry, folder: Path, parallel: int = 1) -> Path:
+def served_sweep(model: ModelEntry, folder: Path, parallel: int = 1, condition: str = "cot") -> Path:
     """The sweep with backend "openai_http", configured the way a user does it: NLAP_OPENAI_* variables."""
     with llama_cpp_server(require_cached(model), model.id, folder / "server.log") as base_url, \
             pytest.MonkeyPatch.context() as env:
@@ -98,7 +102,7 @@ def served_sweep(model: ModelEntry, folder: Path, parallel: int = 1) -> Path:
         env.setenv("NLAP_OPENAI_TIMEOUT", HTTP_TIMEOUT_S)
         for name in ("NLAP_OPENAI_MODEL", "NLAP_OPENAI_API_KEY", "OPENAI_API_KEY"):
             env.delenv(name, raising=False)
-        config = replace(sweep_config(model.id, "openai_http"), parallel=parallel)
+        config = replace(sweep_config(model.id, "openai_http"), parallel=parallel, conditions=(condition,))
         result = run_sweep(config, folder / "run", progress=False)
     assert (result.ran, result.backend_failures) == (len(CELLS), 0)
     return folder / "run"
@@ -190,8 +194,9 @@ def test_http_records_have_the_in_process_records_form(http_run: Path, in_proces
 def test_two_requests_in_flight_to_the_server_give_valid_classified_records(default_model: ModelEntry,
                                                                               tmp_path: Path) -> None:
     """`--parallel 2` sends both episodes' requests at once (llama-cpp-python's server answers them one after
-    the other; servers with slots batch them): each record is its own episode's, valid and classified."""
-    run = served_sweep(default_model, tmp_path, parallel=2)
+    the other; servers with slots batch them): each record is its own episode's, valid and classified. In
+    `zero_shot`, the shortest prompts: the server evaluates each prompt whole."""
+    run = served_sweep(default_model, tmp_path, parallel=2, condition="zero_shot")
     records = records_by_cell(run)
     assert set(records) == CELLS
     for record in records.values():

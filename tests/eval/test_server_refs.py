@@ -13,11 +13,13 @@ import pytest
 
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.fetch import require_cached
+from nlap_local.backends.options import machine_threads
 from tests.backends.backend_helpers import require_module
 from tests.eval.test_real_server_sweep import free_port
 from tests.waiting import wait_for
 
-TINY = ("--tasks", "visual_manipulation", "--episodes", "1", "--condition", "cot", "--max-tokens", "64")
+# zero_shot: the shortest prompt (the server evaluates each one whole, on one core under `make test`)
+TINY = ("--tasks", "visual_manipulation", "--episodes", "1", "--condition", "zero_shot", "--max-tokens", "64")
 NAMES = ["alpha", "beta"]
 
 
@@ -34,7 +36,8 @@ def server(default_model: ModelEntry, tmp_path_factory: pytest.TempPathFactory) 
     port = free_port()
     config = {"host": "127.0.0.1", "port": port,
               "models": [{"model": str(require_cached(default_model)), "model_alias": name, "n_ctx": 2048,
-                          "n_threads": 2, "verbose": False} for name in NAMES]}
+                          "n_threads": machine_threads(), "n_threads_batch": machine_threads(), "verbose": False}
+                         for name in NAMES]}
     (folder / "config.json").write_text(json.dumps(config), encoding="utf-8")
     log = folder / "server.log"
     with log.open("wb") as stderr:
@@ -83,7 +86,7 @@ def test_two_server_models_by_one_string_each_give_two_columns(server: tuple[int
         assert record["constraint"]["enforced_by"] == "gbnf"
         assert record["prompt_tokens"] > 0 and 0 < record["completion_tokens"] <= 64
     report = (out / "report.md").read_text(encoding="utf-8")
-    assert "| alpha cot | beta cot |" in report, report[:2000]  # two columns, named by the served names
+    assert "| alpha zero_shot | beta zero_shot |" in report, report[:2000]  # two columns, named by the served names
 
 
 def test_a_name_the_server_does_not_serve_is_refused_with_what_it_serves(server: tuple[int, str], tmp_path: Path,

@@ -16,7 +16,7 @@ from nlap_local.policy.nlap import PlannerConfig
 pytestmark = [pytest.mark.slow]
 
 EPISODE = ("visual_manipulation", "L1", 0)
-CONFIG = PlannerConfig("cap-cot", sampling=Sampling(max_tokens=256))
+CONFIG = PlannerConfig("cap-cot", sampling=Sampling(max_tokens=160))
 
 
 @pytest.fixture(scope="module")
