@@ -193,7 +193,7 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
                                                              batch_invariant=invariant, speculate=speculate))
     raw = raw and not speculate
     load_s = time.perf_counter() - clock
-    walls, raws, tokens = [], [], {}
+    walls, raws, serials, tokens = [], [], [], {}
     outputs: dict[str, str] = {}  # cell -> hash of its raw output, to count what differs between K
     try:
         with tempfile.TemporaryDirectory(prefix="nlap-bench-") as scratch:
@@ -208,15 +208,18 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
                                               batch_invariant=invariant),
                                       Path(scratch) / f"pass{rep}", factory=serve)
                 clock = time.perf_counter()
-                solved = 0
+                solved, serial = 0, 0.0
                 for done, record in enumerate(runner.stream(chosen), 1):
                     solved += bool(record["success"])
+                    # building and describing the scene, and executing the plan, run between decode steps
+                    serial += record["seconds"].get("describe", 0.0) + record["seconds"].get("execute", 0.0)
                     outputs[f"{record['task']}/{record['condition']}/{record['seed']}"] = sha256_text(
                         record["raw_output"])[:12]
                     if progress:
                         progress(f"bench episode: pass {rep + 1}/{repeats}, {done}/{len(chosen)} episodes done "
                                  f"({parallel} in flight)")
                 walls.append(time.perf_counter() - clock)
+                serials.append(serial)
                 jobs = [(backend.tokenize_prompt(r), list(recorder.completions[i].token_ids))
                         for i, r in enumerate(recorder.requests)]
                 tokens = {"prompt_tokens": sum(len(p) for p, _ in jobs),
@@ -241,7 +244,8 @@ def measure_parallel(config: SweepConfig, model: str, episodes: int, repeats: in
         "batch_invariant": invariant, "speculate": speculate, "rows": rows, "drafts_accepted": accepted,
         "row_shares": {k: v / max(1, sum(rows.values())) for k, v in rows.items()},
         "episodes": len(chosen), "repeats": repeats, "load_s": round(load_s, 2), "wall_s": round(wall, 2),
-        "wall_per_pass": [round(w, 2) for w in walls], "episodes_per_hour": round(3600 * len(chosen) / wall, 1),
+        "wall_per_pass": [round(w, 2) for w in walls], "scene_s": round(statistics.median(serials), 2),
+        "episodes_per_hour": round(3600 * len(chosen) / wall, 1),
         "completion_tokens_per_s": round(tokens["completion_tokens"] / wall, 1), **tokens, "solved": solved,
         "outputs": dict(sorted(outputs.items())),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}

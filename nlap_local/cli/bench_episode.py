@@ -101,7 +101,8 @@ def _throughput(config: object, model: str, episodes: int, repeats: int, paralle
             ["completion tokens per second", f"{result['completion_tokens_per_s']:.1f}"],
             ["prompt tokens evaluated / total", f"{result['prompt_tokens_evaluated']} / {result['prompt_tokens']}"],
             ["completion tokens (forced)", f"{result['completion_tokens']} ({result['forced_tokens']})"],
-            ["episodes solved", f"{result['solved']} / {result['episodes']}"]]
+            ["episodes solved", f"{result['solved']} / {result['episodes']}"],
+            ["scenes built, described and executed (between steps)", f"{result['scene_s']:.2f} s"]]
     if result["rows"]:
         rows.append(["rows decoded: prefill / decode / padding / draft", " / ".join(
             f"{result['rows'][k]} ({result['row_shares'][k]:.0%})" for k in ("prefill", "decode", "padding", "draft"))])
@@ -109,6 +110,7 @@ def _throughput(config: object, model: str, episodes: int, repeats: int, paralle
         rows.append(["draft rows kept", f"{result['drafts_accepted']} of {result['rows'].get('draft', 0)}"])
     if "raw_s" in result:
         rows += [["raw llama.cpp, same schedule", f"{result['raw_s']:.2f} s"],
+                 ["raw per pass", ", ".join(f"{r:.2f}" for r in result["raw_per_pass"])],
                  ["kit wall / raw (target <= 1.10)", f"{result['wall_over_raw']:.3f}"]]
     rows += [["model load (apart)", f"{result['load_s']} s"], ["peak RSS", f"{result['peak_rss_mb']} MB"]]
     emit_table(f"nlap bench episode: {result['model']}, {result['episodes']} episodes, {result['threads']} threads "

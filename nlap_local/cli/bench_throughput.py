@@ -83,11 +83,14 @@ def bench_throughput(models: tuple[str, ...], parallel: str, episodes: int, repe
         rows.append([r["model"], _mode(r), r["parallel"], f"{r['wall_s']:.1f}", f"{r['episodes_per_hour']:.0f}",
                      speedup, f"{r['completion_tokens_per_s']:.1f}",
                      f"{r['wall_over_raw']:.3f}" if "wall_over_raw" in r else "",
+                     f"{r['wall_s'] - r['raw_s']:.1f}" if "raw_s" in r else "",
+                     f"{r['scene_s']:.1f}" if "scene_s" in r else "",
                      f"{r['solved']}/{r['episodes']}" if "solved" in r else "", _differing(r, one),
                      f"{padding:.0%}" if padding is not None else "", f"{draft:.0%}{kept}" if draft else "",
                      f"{r['peak_rss_mb']:.0f}"])
     emit_table(f"nlap bench throughput: the first {episodes} model episodes, K in flight",
-               ["model", "mode", "K", "wall s", "episodes/h", "vs fast K=1", "completion tok/s", "kit/raw", "solved",
+               ["model", "mode", "K", "wall s", "episodes/h", "vs fast K=1", "completion tok/s", "kit/raw", "kit - raw s",
+                "scenes s", "solved",
                 "outputs != K=1", "padding rows", "guessed rows", "peak RSS MB"], rows)
 
 
