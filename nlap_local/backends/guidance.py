@@ -53,6 +53,25 @@ def catch_up(matcher: Any, tokens: list[int]) -> bool:
     return not (taken is False or (not isinstance(taken, bool) and taken != len(tokens)) or matcher.is_error())
 
 
+class AllowedTokens:
+    """The tokens a grammar allows next, as llguidance's bitmask (bit t of 32-bit word t // 32). One token's
+    bit is cheap to read; the bool array over the vocabulary is unpacked only when asked, which a greedy
+    pick whose best token is allowed never does (for a 152k-entry vocabulary that saves about 1 ms a token).
+    Valid until its masker computes the next mask."""
+
+    def __init__(self, words: Any, n_vocab: int) -> None:
+        self._words, self.n_vocab = words, n_vocab
+
+    def permits(self, token: int) -> bool:
+        return 0 <= token < self.n_vocab and bool((int(self._words[token >> 5]) >> (token & 31)) & 1)
+
+    def array(self) -> Any:
+        """A bool array of `n_vocab` entries: which tokens the grammar allows."""
+        import numpy as np
+
+        return np.unpackbits(self._words.view(np.uint8), bitorder="little", count=self.n_vocab).view(bool)
+
+
 class TokenMasker:
     """One llguidance matcher per compiled constraint, reset per request, with a reusable mask buffer.
 
@@ -102,11 +121,10 @@ class TokenMasker:
         self.consumed = 0
         self._start_request()
 
-    def allowed(self) -> Any:
-        """A bool array over the vocabulary: which tokens the grammar allows next."""
+    def allowed(self) -> AllowedTokens:
+        """Which tokens the grammar allows next."""
         self.matcher.unsafe_compute_mask_ptr(self._mask.ctypes.data, self._mask.nbytes)
-        bits = self._np.unpackbits(self._mask.view(self._np.uint8), bitorder="little", count=self.n_vocab)
-        return bits.view(bool)
+        return AllowedTokens(self._mask.view(self._np.uint32), self.n_vocab)
 
     def consume(self, token: int) -> None:
         """Advance the matcher by a sampled token; a refused token means the mask was not applied (a bug)."""

@@ -26,7 +26,7 @@ class GuidanceLogitsProcessor(LogitsProcessor):
                 raise ValueError("GuidanceLogitsProcessor handles a batch of one sequence")
             for token in input_ids[0, self.prompt_length + self.masker.consumed:].tolist():
                 self.masker.consume(int(token))
-        allowed = torch.from_numpy(self.masker.allowed())
+        allowed = torch.from_numpy(self.masker.allowed().array())
         width = scores.shape[-1]
         forbid = torch.ones(width, dtype=torch.bool)
         forbid[: min(width, allowed.shape[0])] = ~allowed[:width]

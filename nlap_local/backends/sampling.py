@@ -19,10 +19,16 @@ class TokenPicker:
 
     def pick(self, logits: Any, allowed: Any | None) -> int:
         """The next token. `logits` may be modified in place (it is the runtime's scratch row); `allowed`
-        is a bool mask of the tokens the grammar permits, or None."""
+        is what the grammar permits (a bool array, or a `guidance.AllowedTokens`), or None."""
         np = self._np
+        if self._rng is None:
+            best = int(logits.argmax())
+            # the first best token overall, when allowed, is the first best of the allowed ones: no mask needed
+            if allowed is None or _permits(allowed, best):
+                return best
         if allowed is not None:
-            np.copyto(logits, -np.inf, where=~allowed[: logits.shape[0]])
+            mask = allowed.array() if hasattr(allowed, "permits") else allowed
+            np.copyto(logits, -np.inf, where=~mask[: logits.shape[0]])
         if self._rng is None:
             return int(logits.argmax())
         s = self._sampling
@@ -42,3 +48,9 @@ class TokenPicker:
         index = int(np.searchsorted(np.cumsum(probs), self._rng.random(), side="right"))
         # rounding can leave the cumulative sum just under the draw: take the last token with any mass
         return index if index < probs.shape[0] and probs[index] > 0 else int(np.flatnonzero(probs)[-1])
+
+
+def _permits(allowed: Any, token: int) -> bool:
+    if hasattr(allowed, "permits"):
+        return bool(allowed.permits(token))
+    return token < allowed.shape[0] and bool(allowed[token])

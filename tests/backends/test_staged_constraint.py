@@ -36,7 +36,7 @@ def fed(backend: Any, text: str, plan_rules: PlanRules) -> Any:
 def allows(backend: Any, masker: Any, piece: str) -> bool:
     token = masker.tokens_of(piece)
     assert len(token) == 1, piece
-    return bool(masker.allowed()[token[0]])
+    return masker.allowed().permits(token[0])
 
 
 def test_the_grammar_switches_when_the_table_closes_and_refuses_a_base(llama_backend: Any) -> None:
