@@ -13,6 +13,10 @@ SMALL_MODEL ?= qwen2.5-coder-0.5b-instruct-q4_k_m
 # wheel, so only the first install on a machine pays for it.
 export CMAKE_ARGS ?= $(shell sh scripts/llama-cmake-args)
 PIP    := $(BIN)/python -m pip --disable-pip-version-check
+# pip byte-compiles what it installs on one core (55 of the dev install's 96 s here); installing with
+# --no-compile, then compiling on every core, takes 65 s. A file in a newer Python's syntax (torch ships one)
+# fails to compile either way, harmlessly: pip says nothing of it, and neither does this.
+compile_site = $(1) -m compileall -qq -j 0 "$$($(1) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')" || true
 # The benchmarks `make bench` runs (`nlap bench all --only NAME` for each; empty: all of them).
 BENCHES ?= sim backends episode throughput reuse stages fuzz
 
@@ -43,11 +47,13 @@ $(BIN)/python:
 
 # Stamps record that an install matches the current pyproject.toml.
 $(VENV)/.stamp-run: pyproject.toml | $(BIN)/python
-	$(PIP) install -e '.[llama]'
+	$(PIP) install --no-compile -e '.[llama]'
+	$(call compile_site,$(BIN)/python)
 	@touch $@
 
 $(VENV)/.stamp-dev: pyproject.toml | $(BIN)/python
-	$(PIP) install -e '.[llama,hf,server,ray,dev]'
+	$(PIP) install --no-compile -e '.[llama,hf,server,ray,dev]'
+	$(call compile_site,$(BIN)/python)
 	@touch $@ $(VENV)/.stamp-run
 
 # `make test` runs the test files on one pytest-xdist worker per core (at most 8), each worker pinned to its
@@ -112,7 +118,8 @@ $(VIMA_VENV)/.stamp:
 	$(PYTHON) -m venv $(VIMA_VENV)
 	$(VIMA_PIP) install $(VIMA_TOOLS)
 	$(VIMA_PIP) install --no-build-isolation gym==0.21.0
-	$(VIMA_PIP) install $(VIMA_DEPS)
+	$(VIMA_PIP) install --no-compile $(VIMA_DEPS)
+	$(call compile_site,$(VIMA_VENV)/bin/python)
 	echo "$(abspath $(VIMABENCH))" > "$$($(VIMA_VENV)/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/vimabench.pth"
 	$(VIMA_VENV)/bin/python -c "import vima_bench" > /dev/null
 	@touch $@
