@@ -113,18 +113,20 @@ def test_bench_throughput_times_the_slice_with_k_in_flight_and_keeps_each_result
     assert sorted(p.name for p in saved.iterdir()) == [f"{default_model.id}-k1.json", f"{default_model.id}-k2.json"]
     again = nlap(*args)  # the saved results are reused, not measured again
     assert "reusing" in again.stderr and json.loads(again.stdout)["results"] == results
-    invariant = nlap(*args, "--batch-invariant", "--no-raw-for", default_model.id)  # the replay is timed above
-    assert invariant.returncode == 0, invariant.stderr
-    one, two = json.loads(invariant.stdout)["results"]
-    assert one["batch_invariant"] and two["batch_invariant"] and one["outputs"] == two["outputs"]
-    assert one["rows"]["padding"] > one["rows"]["decode"] > 0  # K = 1 decodes 8 rows a step, 7 of them padding
-    assert (saved / f"{default_model.id}-k2-invariant.json").is_file()
-    # K = 2's invariant result reused, then guessing 2 tokens a step: K = 1's texts
+    # The invariant mode at K = 2 alone: its texts equal K = 1's in tests/backends/test_batch_invariant.py and
+    # in the sweeps of tests/eval/test_real_model_sweeps.py; here the bench's files and rows are the subject.
     at_two = [a if a != "1,2" else "2" for a in args]
+    invariant = nlap(*at_two, "--batch-invariant", "--no-raw-for", default_model.id)  # the replay is timed above
+    assert invariant.returncode == 0, invariant.stderr
+    [two] = json.loads(invariant.stdout)["results"]
+    assert two["batch_invariant"] and len(two["outputs"]) == 2 and all(two["outputs"].values())
+    assert two["rows"]["padding"] > two["rows"]["decode"] > 0  # 8 rows a step for 2 sequences: 6 are padding
+    assert (saved / f"{default_model.id}-k2-invariant.json").is_file()
+    # K = 2's invariant result reused, then guessing 2 tokens a step: the same texts
     guessing = nlap(*at_two, "--batch-invariant", "--speculate", "2")
     assert guessing.returncode == 0, guessing.stderr
     plain, lookup = json.loads(guessing.stdout)["results"]
-    assert plain == two and lookup["speculate"] == 2 and lookup["outputs"] == one["outputs"]
+    assert plain == two and lookup["speculate"] == 2 and lookup["outputs"] == two["outputs"]
     assert "raw_s" not in lookup and lookup["rows"]["draft"] >= lookup["drafts_accepted"] >= 0
     assert (saved / f"{default_model.id}-k2-invariant-lookup2.json").is_file()
 

@@ -1,7 +1,7 @@
 """The real default model (SmolLM2-135M, llama.cpp, greedy) in a two-episode `nlap eval`: a second run gives the
 same records but for timings, and a SIGKILL inside an LLM call, then a restart, loses and changes nothing; the
-same with both episodes in flight (`--parallel 2`); in the batch-invariant mode K = 1 and K = 2 with guessed
-tokens give the same records."""
+same with both episodes in flight (`--parallel 2`), against an uninterrupted run at that K; in the
+batch-invariant mode K = 1 and K = 2 with guessed tokens give the same records."""
 
 from __future__ import annotations
 
@@ -87,17 +87,6 @@ def test_sigkill_inside_an_llm_call_then_restart_changes_nothing(reference: Path
     assert run_differences(reference, run, ignore=TIMING_FIELDS | {"prompt_tokens_reused"}) == []
 
 
-def test_two_in_flight_twice_give_identical_records(reference: Path, tmp_path: Path) -> None:
-    """`--parallel 2`: both episodes decode together, in one context; the same K gives the same records."""
-    a, b = tmp_path / "a", tmp_path / "b"
-    for run in (a, b):
-        subprocess.run([*command(run), "--parallel", "2"], capture_output=True, text=True, timeout=300, check=True)
-    assert run_differences(a, b) == []
-    records = RecordStore(a / "records.jsonl").load().records
-    assert len(records) == 2 and {r["parallel"] for r in records} == {2}
-    assert all(r["valid_plan"] or r["finish_reason"] == "length" for r in records)
-
-
 def test_batch_invariant_gives_the_same_records_one_at_a_time_and_two_in_flight(default_model: ModelEntry,
                                                                                    tmp_path: Path) -> None:
     """`--batch-invariant`: the records of K = 1 and of K = 2 guessing 3 tokens a step (`--speculate 3`) differ
@@ -115,9 +104,13 @@ def test_batch_invariant_gives_the_same_records_one_at_a_time_and_two_in_flight(
     assert "2 of 2 episodes already done" in done.stderr, done.stderr
 
 
-def test_sigkill_with_two_llm_calls_in_flight_then_restart_ends_with_one_record_per_cell(tmp_path: Path,
-                                                                                        reference: Path) -> None:
-    run = tmp_path / "run"
+def test_two_in_flight_killed_and_restarted_give_an_uninterrupted_runs_records(reference: Path,
+                                                                             tmp_path: Path) -> None:
+    """`--parallel 2`: both episodes decode together, in one context. A SIGKILL while both LLM calls are in
+    flight, then a restart, ends with one record per cell, and they are the records of an uninterrupted run at
+    the same K (the restart runs both episodes afresh, so even the reused prompt tokens agree)."""
+    whole, run = tmp_path / "whole", tmp_path / "run"
+    subprocess.run([*command(whole), "--parallel", "2"], capture_output=True, text=True, timeout=300, check=True)
     records = run / "records.jsonl"
     process = subprocess.Popen([*command(run), "--parallel", "2"], stderr=subprocess.DEVNULL, start_new_session=True)
     try:
@@ -135,6 +128,9 @@ def test_sigkill_with_two_llm_calls_in_flight_then_restart_ends_with_one_record_
     assert done.returncode == 0, done.stderr
     loaded = RecordStore(records).load()
     assert len(loaded.records) == 2 == len({cell_key(r) for r in loaded.records}) and loaded.duplicates == 0
+    assert {r["parallel"] for r in loaded.records} == {2}
+    assert all(r["valid_plan"] or r["finish_reason"] == "length" for r in loaded.records)
+    assert run_differences(whole, run) == []
 
 
 def test_a_prompt_the_window_cannot_hold_names_the_setting_and_a_wider_window_runs_it(default_model: ModelEntry,

@@ -52,5 +52,6 @@ def test_the_program_grammar_holds_while_decoding(backend: Any, grammar: Any) ->
     assert run.outcome.reason is None or run.outcome.reason in REASONS
     assert run.result.program is not None and run.result.program["status"] in ("ok", "program_rejected",
                                                                              "program_error")
-    again = run_episode(*EPISODE, backend, CONFIG)
-    assert again.result.completion.text == text  # greedy and deterministic
+    if run.result.completion.backend == "llama_cpp":  # transformers' greedy repeat is test_hf_backend's (25 s here)
+        again = run_episode(*EPISODE, backend, CONFIG)
+        assert again.result.completion.text == text  # greedy and deterministic
