@@ -13,6 +13,32 @@ from nlap_local.backends.errors import ConstraintError, OutputValidationError
 DEFAULT_DELIMITER = "```json\n"
 
 
+def schema_problem(schema_json: str) -> str | None:
+    """Why the schema (JSON text) is no JSON Schema (draft 2020-12), or None if it is one.
+
+    jsonschema-rs gives the verdict in microseconds; jsonschema takes 40-100 ms to check a plan schema against
+    the meta-schema (a third of a perfect-text episode's time) and says where a bad one goes wrong, so it
+    checks what jsonschema-rs refuses, and every schema with a regular expression, which only it checks."""
+    import jsonschema_rs
+    from jsonschema import Draft202012Validator
+    from jsonschema.exceptions import SchemaError
+
+    schema = json.loads(schema_json)
+    if '"pattern' not in schema_json and jsonschema_rs.meta.is_valid(schema):
+        return None
+    try:
+        Draft202012Validator.check_schema(schema)
+    except SchemaError as exc:
+        return f"{exc.message} (at {'/'.join(str(p) for p in exc.path) or 'the top'})"
+    if jsonschema_rs.meta.is_valid(schema):
+        return None
+    try:
+        jsonschema_rs.meta.validate(schema)
+    except jsonschema_rs.ValidationError as exc:
+        return str(exc).splitlines()[0]
+    return None
+
+
 @dataclass(frozen=True)
 class ReasoningPrefix:
     """Free text before the JSON, ended by `delimiter` (mode b: "think, then answer in one grammar").
@@ -89,16 +115,12 @@ class OutputConstraint:
     def from_schema(cls, schema: Mapping[str, Any], *, reasoning: ReasoningPrefix | None = None,
                     name: str = "output", staging: Staging | None = None) -> OutputConstraint:
         """Check `schema` against the JSON Schema meta-schema and wrap it; a malformed one raises."""
-        from jsonschema import Draft202012Validator
-        from jsonschema.exceptions import SchemaError
-
-        try:
-            Draft202012Validator.check_schema(dict(schema))
-        except SchemaError as exc:
-            raise ConstraintError(f"The output schema '{name}' is not a valid JSON Schema: {exc.message} "
-                                  f"(at {'/'.join(str(p) for p in exc.path) or 'the top'}).") from exc
         # Key order is kept: grammar engines emit properties in schema order (reasoning first, then plan).
-        return cls(json.dumps(dict(schema), separators=(",", ":"), ensure_ascii=False), reasoning, name, staging)
+        schema_json = json.dumps(dict(schema), separators=(",", ":"), ensure_ascii=False)
+        problem = schema_problem(schema_json)
+        if problem is not None:
+            raise ConstraintError(f"The output schema '{name}' is not a valid JSON Schema: {problem}.")
+        return cls(schema_json, reasoning, name, staging)
 
     @cached_property
     def schema(self) -> dict[str, Any]:

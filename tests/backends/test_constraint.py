@@ -6,7 +6,12 @@ import json
 
 import pytest
 
-from nlap_local.backends.constraint import OutputConstraint, ReasoningPrefix, with_reasoning_field
+from nlap_local.backends.constraint import (
+    OutputConstraint,
+    ReasoningPrefix,
+    schema_problem,
+    with_reasoning_field,
+)
 from nlap_local.backends.errors import ConstraintError, OutputValidationError
 from nlap_local.benchmarks.backends import plan_schema
 
@@ -84,6 +89,23 @@ def test_malformed_schema_raises_at_construction() -> None:
         OutputConstraint.from_schema({"type": "intger"})
     with pytest.raises(ConstraintError):
         ReasoningPrefix("   ")
+
+
+@pytest.mark.parametrize(("schema", "problem"), [
+    ({"type": "objekt"}, "'objekt' is not valid under any of the given schemas (at type)"),
+    ({"minItems": -1}, "-1 is less than the minimum of 0 (at minItems)"),
+    ({"type": "string", "pattern": "("}, "'(' is not a 'regex' (at pattern)"),   # only jsonschema checks a regex
+    ({"exclusiveMinimum": True}, "True is not of type 'number' (at exclusiveMinimum)"),   # draft 4's form
+    ({"properties": {"a": {"required": "a"}}}, "'a' is not of type 'array' (at properties/a/required)"),
+])
+def test_schema_problem_names_what_is_wrong_and_where(schema: dict[str, object], problem: str) -> None:
+    assert schema_problem(json.dumps(schema)) == problem
+
+
+def test_schema_problem_passes_the_plan_schemas() -> None:
+    schema = with_reasoning_field(plan_schema([3, 5, 7], max_actions=2), max_steps=3, max_step_chars=20)
+    assert schema_problem(json.dumps(schema)) is None
+    assert schema_problem(json.dumps({"type": "string", "pattern": "^[a-z]+$"})) is None
 
 
 def test_constraint_is_hashable_and_keeps_key_order() -> None:
