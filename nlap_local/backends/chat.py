@@ -4,11 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from nlap_local.backends.catalog import ModelEntry
 from nlap_local.backends.errors import BackendError
 from nlap_local.backends.protocol import Message
+
+if TYPE_CHECKING:
+    import jinja2
 
 
 @dataclass(frozen=True)
@@ -28,24 +33,32 @@ class ChatFormat:
 def render_template(template: str, messages: Sequence[Message], bos_token: str, eos_token: str) -> str:
     """Render like transformers' apply_chat_template: sandboxed, trim/lstrip blocks, raise_exception."""
     from jinja2 import TemplateError
-    from jinja2.ext import loopcontrols
-    from jinja2.sandbox import ImmutableSandboxedEnvironment
-
-    def raise_exception(message: str) -> None:
-        raise BackendError(f"The chat template refused the messages: {message}")
 
     if any(m.images for m in messages):
         raise BackendError("This backend renders text-only chat templates, and the messages carry pictures.",
                            hint="Send pictures to a backend whose capabilities.images is set (a vision model "
                                 "over HTTP, or a transformers image-text-to-text folder).")
-    env = ImmutableSandboxedEnvironment(trim_blocks=True, lstrip_blocks=True, extensions=[loopcontrols])
-    env.globals["raise_exception"] = raise_exception
     try:
-        return env.from_string(template).render(
+        return _compiled(template).render(
             messages=[{"role": m.role, "content": m.content} for m in messages],
             bos_token=bos_token, eos_token=eos_token, add_generation_prompt=True)
     except TemplateError as exc:
         raise BackendError(f"The chat template could not be rendered: {exc}") from exc
+
+
+def _raise_exception(message: str) -> None:
+    raise BackendError(f"The chat template refused the messages: {message}")
+
+
+@lru_cache(maxsize=16)
+def _compiled(template: str) -> jinja2.Template:
+    # A model's template compiles to the same code for every call; compiling is most of a render's time.
+    from jinja2.ext import loopcontrols
+    from jinja2.sandbox import ImmutableSandboxedEnvironment
+
+    env = ImmutableSandboxedEnvironment(trim_blocks=True, lstrip_blocks=True, extensions=[loopcontrols])
+    env.globals["raise_exception"] = _raise_exception
+    return env.from_string(template)
 
 
 def chat_format_for(entry: ModelEntry, path: Path, bos_token: str, eos_token: str,

@@ -14,6 +14,8 @@ from nlap_local.core.registry import unknown_name
 from nlap_local.core.tomlfile import TableReader, load_toml
 
 if TYPE_CHECKING:
+    import jinja2
+
     from nlap_local.env.view import TaskFacts
 
 EXAMPLE_KINDS = ("with_reasoning", "without_reasoning", "none")
@@ -149,11 +151,19 @@ class Template:
             missing, extra = sorted(self.variables - given), sorted(given - self.variables)
             raise ConfigError(f"Prompt template '{self.name}' declares {sorted(self.variables)}; "
                               f"missing {missing}, undeclared {extra}.")
-        env = jinja2.Environment(undefined=jinja2.StrictUndefined, keep_trailing_newline=False, autoescape=False)
         try:
-            return env.from_string(self.source).render(**values)
+            return _compiled(self.source).render(**values)
         except jinja2.UndefinedError as exc:
             raise ConfigError(f"Prompt template '{self.name}': {exc.message}.") from exc
+
+
+@lru_cache(maxsize=64)
+def _compiled(source: str) -> jinja2.Template:
+    # Compiling (1-6 ms a template here) is most of a render's time, and a source always compiles to the same code.
+    import jinja2
+
+    env = jinja2.Environment(undefined=jinja2.StrictUndefined, keep_trailing_newline=False, autoescape=False)
+    return env.from_string(source)
 
 
 def load_template(name: str, root: Path | None = None) -> Template:
