@@ -1,5 +1,5 @@
-"""The real default model (SmolLM2-135M, llama.cpp, greedy) in a two-episode `nlap eval`: a second run gives the
-same records but for timings, and a SIGKILL inside an LLM call, then a restart, loses and changes nothing; the
+"""The real default model (SmolLM2-135M, llama.cpp, greedy) in a two-episode `nlap eval`: a second run, killed
+by SIGKILL inside an LLM call and restarted, gives the same records but for timings, losing and changing nothing; the
 same with both episodes in flight (`--parallel 2`), against an uninterrupted run at that K; in the
 batch-invariant mode K = 1 and K = 2 with guessed tokens give the same records."""
 
@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from nlap_local.backends.catalog import DEFAULT_MODEL, ModelEntry, get_entry
-from nlap_local.eval.recdiff import TIMING_FIELDS, run_differences
+from nlap_local.eval.recdiff import TIMING_FIELDS, record_differences, run_differences
 from nlap_local.eval.store import RecordStore, cell_key
 from tests.waiting import wait_for
 
@@ -46,18 +46,17 @@ def reference(default_model: ModelEntry, tmp_path_factory: pytest.TempPathFactor
     return run
 
 
-def test_a_second_greedy_run_gives_identical_records(reference: Path, tmp_path: Path) -> None:
-    again = tmp_path / "run"
-    complete(again)
-    assert run_differences(reference, again) == []  # every field but the timing ones, transcripts included
-
-
 def cpu_seconds(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime, all threads
 
 
-def test_sigkill_inside_an_llm_call_then_restart_changes_nothing(reference: Path, tmp_path: Path) -> None:
+def test_a_second_run_killed_inside_an_llm_call_and_restarted_gives_the_references_records(reference: Path,
+                                                                                           tmp_path: Path) -> None:
+    """A second greedy run of the sweep, SIGKILLed inside its second LLM call and restarted: the episode the
+    killed process finished has the reference's record, field for field, and the redone one differs only in the
+    prompt tokens it could reuse (none, in a fresh process). One run serves as both the repeat and the restart:
+    each would decode the same two episodes again."""
     run = tmp_path / "run"
     records = run / "records.jsonl"
     model_file = str(get_entry(DEFAULT_MODEL).cache_path)
@@ -77,6 +76,9 @@ def test_sigkill_inside_an_llm_call_then_restart_changes_nothing(reference: Path
             os.killpg(process.pid, signal.SIGKILL)
     kept = records.read_bytes()
     assert kept.count(b"\n") == 1 and kept.endswith(b"\n")
+    [finished] = RecordStore(records).load().records
+    same_cell = [r for r in RecordStore(reference / "records.jsonl").load().records if cell_key(r) == cell_key(finished)]
+    assert record_differences(same_cell, [finished]) == []  # every field but the timing ones
     done = complete(run)
     assert "resuming" in done.stderr and "1 of 2 episodes already done" in done.stderr
     loaded = RecordStore(records).load()
