@@ -13,9 +13,10 @@ SMALL_MODEL ?= qwen2.5-coder-0.5b-instruct-q4_k_m
 # wheel, so only the first install on a machine pays for it.
 export CMAKE_ARGS ?= $(shell sh scripts/llama-cmake-args)
 PIP    := $(BIN)/python -m pip --disable-pip-version-check
-# pip byte-compiles what it installs on one core (55 of the dev install's 96 s here); installing with
-# --no-compile, then compiling on every core, takes 65 s. A file in a newer Python's syntax (torch ships one)
-# fails to compile either way, harmlessly: pip says nothing of it, and neither does this.
+# pip byte-compiles what it installs on one core (about 55 s of the dev install here); installing with
+# --no-compile, then compiling on every core (54 s of CPU in 31 s on 2 cores), saved 10-35 s of a fresh
+# clone's 100-120 s setup. A file in a newer Python's syntax (torch ships one) fails to compile either way,
+# harmlessly: pip says nothing of it, and neither does this.
 compile_site = $(1) -m compileall -qq -j 0 "$$($(1) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')" || true
 # The benchmarks `make bench` runs (`nlap bench all --only NAME` for each; empty: all of them).
 BENCHES ?= sim backends episode throughput reuse stages fuzz
