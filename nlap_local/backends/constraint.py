@@ -30,8 +30,6 @@ def schema_problem(schema_json: str) -> str | None:
         Draft202012Validator.check_schema(schema)
     except SchemaError as exc:
         return f"{exc.message} (at {'/'.join(str(p) for p in exc.path) or 'the top'})"
-    if jsonschema_rs.meta.is_valid(schema):
-        return None
     try:
         jsonschema_rs.meta.validate(schema)
     except jsonschema_rs.ValidationError as exc:
